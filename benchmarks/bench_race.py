@@ -80,7 +80,11 @@ def reference(path: Path, s: sweep.Setup, factor: int) -> tuple[np.ndarray, dict
     # not [refine] (what is raced, not what the reference is).
     cfg = {k: v for k, v in sweep._json_safe(s.config).items()
            if k not in ("outputs", "verify", "refine")}
-    key = study.config_hash({"config": cfg, "factor": factor})[:16]
+    # The catalog rows the config names are part of what the front depends on: the design
+    # space's hash (pairs, lumped parameters, axes) joins the key.
+    key = study.config_hash({"config": cfg, "factor": factor,
+                             "design_space_sha256": sweep.design_space_hash(
+                                 s.space, s.config["parts"].get("peak_current_A"))})[:16]
     name = s.config["study"]["name"]
     csv_path = OUT / f"reference-{name}-{key}.csv"
     meta_path = OUT / f"reference-{name}-{key}.json"
@@ -205,16 +209,19 @@ def nsga2(s: sweep.Setup, evaluations: int, pop: int, seed: int, checkpoints: in
 
 
 LADDER = (
-    refine.RefineSettings(scalarizations=4, focus_scalarizations=0, densify=0),
-    refine.RefineSettings(scalarizations=8, focus_scalarizations=16, densify=2),
-    refine.RefineSettings(scalarizations=8, focus_scalarizations=32, densify=2),
-    refine.RefineSettings(scalarizations=16, focus_scalarizations=64, densify=4),
-    refine.RefineSettings(scalarizations=16, focus_scalarizations=192, densify=4),
+    refine.RefineSettings(scalarizations=4, focus_scalarizations=8, densify=1, start_k_s_count=8),
+    refine.RefineSettings(scalarizations=8, focus_scalarizations=16, densify=2, start_k_s_count=8),
+    refine.RefineSettings(scalarizations=8, focus_scalarizations=32, densify=2,
+                          start_k_s_count=16),
+    refine.RefineSettings(scalarizations=16, focus_scalarizations=64, densify=4,
+                          start_k_s_count=16),
+    refine.RefineSettings(scalarizations=16, focus_scalarizations=192, densify=4,
+                          start_k_s_count=16),
     refine.RefineSettings(scalarizations=16, focus_scalarizations=384, densify=4),
     refine.RefineSettings(),
 )
-"""Effort levels, smallest first (the last is the default). Same rounds and steps: one
-compiled solver serves them all."""
+"""Effort levels, smallest first (the last is the default). The smaller ones start from 8 or
+16 of the study's k_s values. Same rounds and steps: one compiled solver serves them all."""
 
 
 def _settings_dict(st: refine.RefineSettings) -> dict:
@@ -309,8 +316,8 @@ def race(path: Path, factor: int, pop: int, seed: int, nsga_cap: int | None,
             cold["persistent_cache_warm_s"] = cold_seconds(path, st, d)
     _progress(f"{name}: cold runs done")
     # The effort curve of the default level (iterates kept; not timed).
-    grid = refine.evaluate_grid(s)
-    r = refine.refine(s, LADDER[-1], grid=grid, keep_path=True)
+    grid = refine.start_grid(s, LADDER[-1])
+    r = refine.refine(s, LADDER[-1], grid=grid)
     ref_curve = [(n, quality.normalized_hypervolume(F, ideal, nadir) / hv_ref)
                  for n, F in refine.effort_curve(s, r, grid)]
     # NSGA-II: warm the kernel on two generations, then one run with checkpoints at the

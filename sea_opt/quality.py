@@ -37,20 +37,31 @@ def hypervolume_3d(P: np.ndarray, ref: float = pareto.REFERENCE) -> float:
     [p_x, ref], which only the staircase points p dominates (removed) and its left
     neighbour contribute to.
     """
+    return _hypervolume_3d_sweep(P, ref)[0]
+
+
+def _hypervolume_3d_sweep(P: np.ndarray, ref: float) -> tuple[float, np.ndarray]:
+    """(hypervolume_3d of P, mask of the rows of P below ref that the sweep did not find
+    weakly dominated by an earlier row): a row outside the mask adds nothing to the volume
+    of any superset of P."""
     P = np.asarray(P, dtype=np.float64)
-    P = P[np.all(P < ref, axis=1)]
-    if P.shape[0] == 0:
-        return 0.0
-    P = P[np.lexsort((P[:, 1], P[:, 0], P[:, 2]))]
+    alive = np.zeros(P.shape[0], dtype=bool)
+    inside = np.flatnonzero(np.all(P < ref, axis=1))
+    if inside.size == 0:
+        return 0.0, alive
+    order = inside[np.lexsort((P[inside, 1], P[inside, 0], P[inside, 2]))]
+    Q = P[order]
     xs: list[float] = []
     ys: list[float] = []
     area = 0.0
     volume = 0.0
-    z = P[:, 2].tolist()
+    z = Q[:, 2].tolist()
     z.append(ref)
-    for i, (px, py) in enumerate(P[:, :2].tolist()):
+    kept = np.zeros(order.size, dtype=bool)
+    for i, (px, py) in enumerate(Q[:, :2].tolist()):
         j = bisect.bisect_right(xs, px) - 1  # last point with x <= px: smallest y so far
         if not (j >= 0 and ys[j] <= py):
+            kept[i] = True
             height = (ys[j] if j >= 0 else ref) - py
             x0 = px
             k = j + 1
@@ -65,7 +76,8 @@ def hypervolume_3d(P: np.ndarray, ref: float = pareto.REFERENCE) -> float:
             xs.insert(j + 1, px)
             ys.insert(j + 1, py)
         volume += area * (z[i + 1] - z[i])
-    return float(volume)
+    alive[order[kept]] = True
+    return float(volume), alive
 
 
 def hypervolume_4d(P: np.ndarray, ref: float = pareto.REFERENCE,
@@ -75,8 +87,11 @@ def hypervolume_4d(P: np.ndarray, ref: float = pareto.REFERENCE,
     Slices along the coordinate c with the fewest distinct values v₁ < … < v_L: between v_i
     and v_{i+1} (v_{L+1} = ref) the dominated region's cross-section is the 3-objective region
     of the points with P_c ≤ v_i, so the volume is Σ hypervolume_3d(those) · (v_{i+1} − v_i).
-    Cost L 3-objective sweeps; a ValueError when L exceeds `max_levels` (use the Monte-Carlo
-    `sea_opt.pareto.hypervolume` then).
+    A point weakly dominated in the other three coordinates by one of a level at or below
+    its own adds nothing to any later slice either, so each slice's sweep carries forward
+    only the points the previous sweep kept: the cost is L sweeps over the 3-objective front
+    of the levels so far plus the new level, not over all points below. A ValueError when L
+    exceeds `max_levels` (use the Monte-Carlo `sea_opt.pareto.hypervolume` then).
     """
     P = np.asarray(P, dtype=np.float64)
     if P.ndim != 2 or P.shape[1] != 4:
@@ -95,8 +110,12 @@ def hypervolume_4d(P: np.ndarray, ref: float = pareto.REFERENCE,
     ends = np.append(starts[1:], P.shape[0])
     upper = np.append(levels[1:], ref)
     volume = 0.0
-    for end, lo, hi in zip(ends, levels, upper, strict=True):
-        volume += hypervolume_3d(P[:end][:, rest], ref) * (hi - lo)
+    carried = np.empty((0, 3))
+    for start, end, lo, hi in zip(starts, ends, levels, upper, strict=True):
+        S = np.concatenate([carried, P[start:end][:, rest]])
+        area, alive = _hypervolume_3d_sweep(S, ref)
+        volume += area * (hi - lo)
+        carried = S[alive]
     return float(volume)
 
 

@@ -92,6 +92,9 @@ class RefineSettings:
     temperature: τ of the smooth Chebyshev maximum [-]
     densify: designs interpolated (in the unit box) between neighbouring designs of one pair
         on the final front, per neighbour pair [-], each evaluated exactly once; 0 skips it
+    start_k_s_count: k_s values of the grid refinement starts from, a subset of the study's
+        k_s grid [-]; 0 (default) starts from the whole study grid. A coarser start spends
+        fewer evaluations before the first step; the solves then move k_s off the grid.
     """
 
     scalarizations: int = 16
@@ -103,6 +106,7 @@ class RefineSettings:
     penalty_growth: float = 4.0
     temperature: float = 0.01
     densify: int = 4
+    start_k_s_count: int = 0
 
     def __post_init__(self) -> None:
         for name in ("scalarizations", "rounds", "steps"):
@@ -119,6 +123,10 @@ class RefineSettings:
             if not isinstance(f, int) or isinstance(f, bool) or f < 0:
                 raise ValueError(f"RefineSettings.{name} must be a whole number >= 0, "
                                  f"got {f!r}")
+        c = self.start_k_s_count
+        if not isinstance(c, int) or isinstance(c, bool) or (c != 0 and c < 2):
+            raise ValueError(f"RefineSettings.start_k_s_count must be 0 (the study grid) or a "
+                             f"whole number >= 2, got {c!r}")
         g = self.penalty_growth
         if not isinstance(g, int | float) or not math.isfinite(g) or g < 1:
             raise ValueError(f"RefineSettings.penalty_growth must be a finite number >= 1, "
@@ -275,41 +283,52 @@ def _solve_key(settings: RefineSettings) -> tuple:
 
 @functools.lru_cache(maxsize=8)
 def _solver(n_combos: int, targets: bool, names: tuple[str, ...], box: Box,
-            varying: tuple[int, ...], key: tuple, controller=None, keep_path: bool = False):
+            varying: tuple[int, ...], key: tuple, controller=None):
     """jit(vmap(solve one scalarized problem, then evaluate its final design exactly)) for a
     given study shape and solver settings `key` (see `_solve_key`). The exact re-evaluation
-    is fused into the same program (no second dispatch, no host round trip of the designs)."""
+    is fused into the same program (no second dispatch, no host round trip of the designs).
+
+    Every gradient step evaluates the design it stands on with the sweep's kernel (the
+    forward pass of the value-and-gradient), so each iterate's objectives and feasibility
+    come out too, at no extra evaluation: the iterates are designs evaluated like any
+    other, and their feasible ones join the front (an archive of everything evaluated)."""
     rounds, steps, learning_rate, penalty, growth, tau = key
     vary = np.array(varying)
     schedule = optax.cosine_decay_schedule(learning_rate, rounds * steps, alpha=0.01)
     opt = optax.adam(schedule)
 
+    def feasible_of(g, status, f):
+        return (status == 0) & jnp.all(g <= 0) & jnp.all(jnp.isfinite(f))
+
     def one_problem(ic, y0, w, ideal, span, arrays, req, lim, resolution):
         def parts(y):
-            g, _, f = design_one(ic, box.to_values(y), arrays, n_combos, targets, req, lim,
-                                 resolution, names, controller)
+            values = box.to_values(y)
+            g, status, f = design_one(ic, values, arrays, n_combos, targets, req, lim,
+                                      resolution, names, controller)
             z = (f[vary] - ideal) / span
             s = tau * jax.nn.logsumexp(w * (z - UTOPIA) / tau) + AUGMENT * jnp.sum(w * z)
+            record = (values, f, feasible_of(g, status, f))
             g = jnp.where(jnp.isfinite(g), g, FINITE_FLOOR)
-            return s, g + SAFETY
+            return s, g + SAFETY, record
 
         def lagrangian(y, lam, mu):
-            s, g = parts(y)
-            return s + jnp.sum(jnp.maximum(0.0, lam + mu * g) ** 2 - lam**2) / (2.0 * mu)
+            s, g, record = parts(y)
+            return s + jnp.sum(jnp.maximum(0.0, lam + mu * g) ** 2 - lam**2) / (2.0 * mu), record
 
-        grad = jax.grad(lagrangian)
+        value_and_grad = jax.value_and_grad(lagrangian, has_aux=True)
 
         def step(carry, _):
             y, state, lam, mu = carry
-            upd, state = opt.update(grad(y, lam, mu), state, y)
+            (_, record), grad = value_and_grad(y, lam, mu)
+            upd, state = opt.update(grad, state, y)
             y = jnp.clip(optax.apply_updates(y, upd), 0.0, 1.0)
-            return (y, state, lam, mu), (y if keep_path else None)
+            return (y, state, lam, mu), record
 
         def round_(carry, _):
             y, state, lam, mu = carry
             (y, state, lam, mu), path = jax.lax.scan(step, (y, state, lam, mu), None,
                                                      length=steps)
-            _, g = parts(y)
+            _, g, _ = parts(y)
             lam = jnp.maximum(0.0, lam + mu * g)
             return (y, state, lam, mu * growth), path
 
@@ -321,9 +340,10 @@ def _solver(n_combos: int, targets: bool, names: tuple[str, ...], box: Box,
         values = box.to_values(y)
         g, status, f = design_one(ic, values, arrays, n_combos, targets, req, lim, resolution,
                                   names, controller)
-        feasible = (status == 0) & jnp.all(g <= 0) & jnp.all(jnp.isfinite(f))
-        path = jnp.reshape(path, (rounds * steps, 3)) if keep_path else None
-        return values, f, feasible, path
+        t = rounds * steps
+        path_values, path_f, path_ok = path
+        return (values, f, feasible_of(g, status, f), jnp.reshape(path_values, (t, 3)),
+                jnp.reshape(path_f, (t, -1)), jnp.reshape(path_ok, (t,)))
 
     return jax.jit(jax.vmap(one_problem, in_axes=(0, 0, 0, 0, 0, None, None, None, None)))
 
@@ -340,48 +360,116 @@ class GridResult:
     f: np.ndarray
     feasible: np.ndarray
     seconds: float
+    screen_evaluations: int = 0
+    """Evaluations spent screening pairs before the grid (`screen_pairs`)."""
 
     @property
     def evaluations(self) -> int:
-        return int(self.index.size)
+        return int(self.index.size) + self.screen_evaluations
 
 
-def evaluate_grid(s: sweep.Setup) -> GridResult:
-    """All grid candidates through the sweep's batched kernel, chunk by chunk (memory: n × k
-    objectives; for the study's coarse grid, not for huge sweeps: use sweep.run_sweep)."""
-    t0 = time.perf_counter()
+PAIR_ONLY_CONSTRAINTS = ("peak_force", "no_load_speed", "continuous_force")
+"""Constraints that depend on the (motor, transmission) pair only (F_sat, V_sat and the
+continuous force), not on k_s or the gains (sea_opt.constraints)."""
+
+
+def screen_pairs(s: sweep.Setup) -> tuple[np.ndarray, int]:
+    """(pairs that pass every pair-only constraint, evaluations spent): one evaluation per
+    pair, at the middle k_s and the first gain values. A pair failing a pair-only margin
+    fails it at every design, so dropping it loses no feasible design. Without a pair-only
+    limit set in the study, every pair passes and nothing is spent."""
     ds = s.space
-    n = ds.size
-    chunk = min(s.config["outputs"]["chunk_size"], max(n, 1))
+    n_c, n_k, _, _ = ds.shape
+    cols = [j for j, n in enumerate(s.constraint_names) if n in PAIR_ONLY_CONSTRAINTS]
+    if not cols:
+        return np.arange(n_c, dtype=np.int64), 0
+    index = np.ravel_multi_index((np.arange(n_c), np.full(n_c, n_k // 2), np.zeros(n_c, int),
+                                  np.zeros(n_c, int)), ds.shape)
+    g = _grid_outputs(s, index)[0]
+    g = g[:, cols]
+    return np.flatnonzero(np.all(~(g > 0), axis=1)).astype(np.int64), int(n_c)
+
+
+def start_index(ds: space.DesignSpace, k_s_count: int = 0,
+                pairs: np.ndarray | None = None) -> np.ndarray | None:
+    """Flat indices of the grid refinement starts from: every gain value of the pairs `pairs`
+    (all by default) with `k_s_count` of the study's k_s values, evenly spread in index (both
+    ends kept; 0 or at least the study's count: all of them). None for the whole grid."""
+    n_c, n_k, n_1, n_2 = ds.shape
+    whole_k = k_s_count == 0 or k_s_count >= n_k
+    if whole_k and (pairs is None or pairs.size == n_c):
+        return None
+    ks = np.arange(n_k) if whole_k else \
+        np.unique(np.round(np.linspace(0, n_k - 1, k_s_count)).astype(np.int64))
+    pairs = np.arange(n_c) if pairs is None else np.asarray(pairs, dtype=np.int64)
+    ic, ik, i1, i2 = np.meshgrid(pairs, ks, np.arange(n_1), np.arange(n_2), indexing="ij")
+    return np.ravel_multi_index((ic.ravel(), ik.ravel(), i1.ravel(), i2.ravel()), ds.shape)
+
+
+def start_grid(s: sweep.Setup, settings: RefineSettings) -> GridResult:
+    """The grid refinement starts from: the pairs passing `screen_pairs`, with
+    `settings.start_k_s_count` k_s values (0: all of the study's). Its evaluations include
+    the screen's."""
+    t0 = time.perf_counter()
+    pairs, spent = screen_pairs(s)
+    g = evaluate_grid(s, start_index(s.space, settings.start_k_s_count, pairs))
+    g.screen_evaluations = spent
+    g.seconds = time.perf_counter() - t0
+    return g
+
+
+def _grid_outputs(s: sweep.Setup, index: np.ndarray):
+    """(margins, f, feasible) of flat grid indices through the sweep's batched kernel, in
+    padded chunks of the study's chunk size (or fewer)."""
+    ds = s.space
+    n = index.size
+    k = len(s.objectives)
+    if n == 0:
+        return (np.empty((0, len(s.constraint_names))), np.empty((0, k)),
+                np.empty(0, dtype=bool))
+    chunk = min(s.config["outputs"]["chunk_size"], n)
     kernel = sweep._batched_kernel(ds.shape, ds.gain_mode == "targets", s.objectives,
                                    s.controller)
     arrays = space.device_arrays(ds)
-    fs, ok = [], []
+    outs = []
     for start in range(0, n, chunk):
-        idx = np.arange(start, start + chunk, dtype=np.int64)
         m = min(chunk, n - start)
-        idx[m:] = start
-        _, _, _, f, feas = jax.device_get(kernel(jnp.asarray(idx), arrays, s.req, s.lim,
-                                                 s.sensor_resolution))
-        fs.append(np.asarray(f)[:m])
-        ok.append(np.asarray(feas)[:m])
-    return GridResult(index=np.arange(n, dtype=np.int64), f=np.concatenate(fs),
-                      feasible=np.concatenate(ok), seconds=time.perf_counter() - t0)
+        idx = np.full(chunk, index[start], dtype=np.int64)
+        idx[:m] = index[start:start + m]
+        outs.append((m, kernel(jnp.asarray(idx), arrays, s.req, s.lim, s.sensor_resolution)))
+    got = [(m, jax.device_get(o)) for m, o in outs]
+    return tuple(np.concatenate([np.asarray(o[j])[:m] for m, o in got]) for j in (1, 3, 4))
+
+
+def evaluate_grid(s: sweep.Setup, index: np.ndarray | None = None) -> GridResult:
+    """Grid candidates (all, or the flat indices `index`) through the sweep's batched
+    kernel, chunk by chunk (memory: n × k objectives; for the study's coarse grid, not for
+    huge sweeps: use sweep.run_sweep)."""
+    t0 = time.perf_counter()
+    index = np.arange(s.space.size, dtype=np.int64) if index is None \
+        else np.asarray(index, dtype=np.int64)
+    _, f, feasible = _grid_outputs(s, index)
+    return GridResult(index=index, f=f, feasible=feasible, seconds=time.perf_counter() - t0)
 
 
 @dataclass
 class Stage:
     """One batched solve: problems (pair, weight), their iterates and exact final designs.
 
-    combo: pair per problem; path: iterates y (problems × steps × 3) in the unit box;
-    values (problems × 3, SI) and f (minimization form), feasible: after exact re-evaluation.
+    combo: pair per problem; values (problems × 3, SI) and f (minimization form), feasible:
+    the final designs after exact re-evaluation. path_values (problems × steps × 3, SI),
+    path_f, path_feasible: the design each gradient step stood on (step 0 is the start,
+    a point already known) and its exact objectives and feasibility, from the forward pass
+    of that step's value-and-gradient. Empty (problems × 0 …) for interpolated designs.
     """
 
     combo: np.ndarray
-    path: np.ndarray
     values: np.ndarray
     f: np.ndarray
     feasible: np.ndarray
+    path_values: np.ndarray
+    path_f: np.ndarray
+    path_feasible: np.ndarray
     steps: int = 0
     """Gradient steps per problem (0: interpolated designs, evaluated once each)."""
 
@@ -392,6 +480,22 @@ class Stage:
     @property
     def evaluations(self) -> int:
         return self.problems * (self.steps + 1)
+
+    def archive(self, evaluated: int | None = None):
+        """(objectives, pair, values) of the feasible designs among the first `evaluated`
+        evaluations of every problem (all steps + 1, by default): iterates 1 … evaluated−1
+        (iterate 0 is the start, a known point) and, once all are spent, the final designs."""
+        total = self.path_values.shape[1]
+        evaluated = total + 1 if evaluated is None else evaluated
+        last = min(evaluated, total)
+        ok = self.path_feasible[:, 1:last]
+        combo = np.repeat(self.combo[:, None], ok.shape[1], axis=1)[ok]
+        F, C, V = [self.path_f[:, 1:last][ok]], [combo], [self.path_values[:, 1:last][ok]]
+        if evaluated > total:
+            F.append(self.f[self.feasible])
+            C.append(self.combo[self.feasible])
+            V.append(self.values[self.feasible])
+        return np.concatenate(F), np.concatenate(C).astype(np.int64), np.concatenate(V)
 
 
 @dataclass
@@ -416,6 +520,10 @@ class RefineResult:
     box: Box
     evaluations: int
     seconds: dict
+    grid_candidates: int = 0
+    """Grid candidates refinement started from (the study grid or its subset)."""
+    screen_evaluations: int = 0
+    """Evaluations of the pair screen before the grid (`screen_pairs`)."""
 
     @property
     def combo(self) -> np.ndarray:
@@ -436,6 +544,15 @@ class RefineResult:
     def feasible(self) -> np.ndarray:
         return np.concatenate([st.feasible for st in self.stages]) if self.stages \
             else np.empty(0, dtype=bool)
+
+    def archive(self):
+        """(objectives, pair, values) of every feasible off-grid design evaluated: each
+        stage's final designs, iterates and interpolated designs (Stage.archive)."""
+        k = self.front_f.shape[1]
+        parts = [st.archive() for st in self.stages]
+        if not parts:
+            return np.empty((0, k)), np.empty(0, dtype=np.int64), np.empty((0, 3))
+        return tuple(np.concatenate([p[j] for p in parts]) for j in range(3))
 
 
 def grid_values(ds: space.DesignSpace, index: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -470,11 +587,11 @@ def _problems(box: Box, vary: np.ndarray, W: np.ndarray, pairs: np.ndarray, comb
 
 
 def _stage(s: sweep.Setup, box: Box, varying: tuple[int, ...], settings: RefineSettings,
-           rows, keep_path: bool = False) -> Stage:
+           rows) -> Stage:
     """Solve the problems `rows` in CHUNK-sized batches (one compiled program)."""
     ds = s.space
     solve = _solver(len(ds.combos), ds.gain_mode == "targets", s.objectives, box, varying,
-                    _solve_key(settings), s.controller, keep_path)
+                    _solve_key(settings), s.controller)
     arrays = space.device_arrays(ds)
     n = rows[0].shape[0]
     outs = []
@@ -486,13 +603,10 @@ def _stage(s: sweep.Setup, box: Box, varying: tuple[int, ...], settings: RefineS
                               s.sensor_resolution)))
     # One transfer per batch after every batch has been dispatched.
     got = [(m, jax.device_get(o)) for m, o in outs]
-    values = np.concatenate([np.asarray(o[0])[:m] for m, o in got])
-    f = np.concatenate([np.asarray(o[1])[:m] for m, o in got])
-    feasible = np.concatenate([np.asarray(o[2])[:m] for m, o in got])
-    path = (np.concatenate([np.asarray(o[3])[:m] for m, o in got]) if keep_path
-            else np.empty((n, 0, 3)))
-    return Stage(combo=rows[0], path=path, values=values, f=f, feasible=feasible,
-                 steps=settings.total_steps)
+    values, f, feasible, path_values, path_f, path_feasible = (
+        np.concatenate([np.asarray(o[j])[:m] for m, o in got]) for j in range(6))
+    return Stage(combo=rows[0], values=values, f=f, feasible=feasible, path_values=path_values,
+                 path_f=path_f, path_feasible=path_feasible, steps=settings.total_steps)
 
 
 def _segments(box: Box, vary: np.ndarray, F: np.ndarray, C: np.ndarray, V: np.ndarray,
@@ -532,10 +646,11 @@ def _segments(box: Box, vary: np.ndarray, F: np.ndarray, C: np.ndarray, V: np.nd
 
 
 def _with_stage(front, st):
-    """The running (objectives, pair, values) front merged with a stage's feasible designs."""
-    ok = st.feasible
-    return _front(np.concatenate([front[0], st.f[ok]]), np.concatenate([front[1], st.combo[ok]]),
-                  np.concatenate([front[2], st.values[ok]]), order=False)
+    """The running (objectives, pair, values) front merged with the feasible designs a stage
+    evaluated (its final designs and its iterates)."""
+    F, C, V = st.archive()
+    return _front(np.concatenate([front[0], F]), np.concatenate([front[1], C]),
+                  np.concatenate([front[2], V]), order=False)
 
 
 def _densify(s: sweep.Setup, box: Box, vary: np.ndarray, front, count: int) -> Stage:
@@ -558,25 +673,30 @@ def _densify(s: sweep.Setup, box: Box, vary: np.ndarray, front, count: int) -> S
         else np.empty((0, len(s.objectives)))
     feas = np.concatenate([np.asarray(o[3])[:m] for m, o in got]) if got \
         else np.empty(0, dtype=bool)
-    return Stage(combo=combo, path=np.empty((combo.size, 0, 3)), values=values, f=f,
-                 feasible=feas, steps=0)
+    k = len(s.objectives)
+    return Stage(combo=combo, values=values, f=f, feasible=feas,
+                 path_values=np.empty((combo.size, 0, 3)), path_f=np.empty((combo.size, 0, k)),
+                 path_feasible=np.empty((combo.size, 0), dtype=bool), steps=0)
 
 
 def refine(s: sweep.Setup, settings: RefineSettings | None = None,
-           grid: GridResult | None = None, keep_path: bool = False) -> RefineResult:
+           grid: GridResult | None = None) -> RefineResult:
     """Refine the study's front: grid → stage 1 (every pair with a feasible grid point,
     `scalarizations` weights each) → stage 2 (the pairs on the merged front,
     `focus_scalarizations` weights each, started from what stage 1 found) → merged front.
     Each stage is a vmapped, jitted solve (CHUNK problems per call) whose final designs are
     re-evaluated exactly in the same program. `grid` may be passed when already computed (its
-    evaluations are counted either way). keep_path: keep every iterate (for `effort_curve`)."""
+    evaluations are counted either way); by default `start_grid(s, settings)`: the
+    study grid (or its k_s subset, `settings.start_k_s_count`) over the pairs that
+    `screen_pairs` keeps. The merged front holds every feasible design evaluated: grid
+    points, final designs, iterates and interpolated designs."""
     if settings is None:
         settings = RefineSettings()
     if not isinstance(settings, RefineSettings):
         raise ValueError(f"settings must be a RefineSettings, got {type(settings).__name__}")
     t0 = time.perf_counter()
     if grid is None:
-        grid = evaluate_grid(s)
+        grid = start_grid(s, settings)
     t_grid = time.perf_counter()
     ds = s.space
     varying = tuple(j for j, n in enumerate(s.objectives) if n not in FIXED_BY_PAIR)
@@ -605,7 +725,7 @@ def refine(s: sweep.Setup, settings: RefineSettings | None = None,
         pairs = np.unique(known[1])
         st = _stage(s, box, varying, settings,
                     _problems(box, vary, weights(count, len(varying)), pairs, known[1],
-                              known[0], known[2]), keep_path)
+                              known[0], known[2]))
         stages.append(st)
         tb = time.perf_counter()
         front = _with_stage(front, st)
@@ -624,7 +744,8 @@ def refine(s: sweep.Setup, settings: RefineSettings | None = None,
     evaluations = grid.evaluations + sum(st.evaluations for st in stages)
     return RefineResult(stages=stages, front_f=front_f, front_combo=front_c,
                         front_values=front_v, box=box, evaluations=evaluations,
-                        seconds=seconds)
+                        seconds=seconds, grid_candidates=int(grid.index.size),
+                        screen_evaluations=grid.screen_evaluations)
 
 
 def non_dominated_3d(F: np.ndarray) -> np.ndarray:
@@ -690,36 +811,28 @@ def _ordered(F, C, V):
 
 def effort_curve(s: sweep.Setup, r: RefineResult, grid: GridResult,
                  points: int = 8) -> list[tuple[int, np.ndarray]]:
-    """(evaluations, merged front) had each stage stopped after fewer gradient steps: the
-    iterates at `points` log-spaced steps per stage re-evaluated exactly, their feasible ones
-    merged with the grid's and the earlier stages' feasible designs. Starts with the grid."""
+    """(evaluations, merged front) had each stage stopped early: after 1 … steps + 1
+    evaluations per problem (`points` log-spaced counts per stage, the last included), the
+    front of the grid, the earlier stages' designs and the designs this stage had evaluated
+    by then (sea_opt.refine.Stage.archive). Starts with the grid; ends with r's front."""
     if not isinstance(points, int) or points < 1:
         raise ValueError(f"points must be a whole number >= 1, got {points!r}")
-    if any(st.steps and st.path.shape[1] == 0 for st in r.stages):
-        raise ValueError("effort_curve needs the iterates: run refine(..., keep_path=True)")
     F = grid.f[grid.feasible]
     C, V = grid_values(s.space, grid.index[grid.feasible])
-    out = [(grid.evaluations, _front(F, C, V)[0])]
+    front = _front(F, C, V, order=False)
+    out = [(grid.evaluations, _ordered(*front)[0])]
     spent = grid.evaluations
     for st in r.stages:
-        total = st.path.shape[1]
-        steps = sorted(set(np.unique(np.geomspace(1, total, points).astype(int))) | {total}) \
-            if total else []
-        if not total:  # interpolated designs: one evaluation each
-            out.append((int(spent + st.evaluations),
-                        _front(np.concatenate([F, st.f[st.feasible]]),
-                               np.concatenate([C, st.combo[st.feasible]]),
-                               np.concatenate([V, st.values[st.feasible]]))[0]))
-        for step in steps:
-            values = np.asarray(r.box.to_values(jnp.asarray(st.path[:, step - 1])))
-            _, _, f, ok = evaluate_designs(s, st.combo, values)
-            out.append((int(spent + st.problems * (step + 1)),
-                        _front(np.concatenate([F, f[ok]]), np.concatenate([C, st.combo[ok]]),
-                               np.concatenate([V, values[ok]]))[0]))
+        total = st.steps + 1
+        counts = sorted(set(np.unique(np.geomspace(1, total, points).astype(int))) | {total})
+        for e in counts:
+            Fa, Ca, Va = st.archive(e)
+            out.append((int(spent + st.problems * e),
+                        _ordered(*_front(np.concatenate([front[0], Fa]),
+                                         np.concatenate([front[1], Ca]),
+                                         np.concatenate([front[2], Va]), order=False))[0]))
         spent += st.evaluations
-        F = np.concatenate([F, st.f[st.feasible]])
-        C = np.concatenate([C, st.combo[st.feasible]])
-        V = np.concatenate([V, st.values[st.feasible]])
+        front = _with_stage(front, st)
     return out
 
 
@@ -849,10 +962,21 @@ def for_study(s: sweep.Setup, front_index: np.ndarray, front_f: np.ndarray,
     st = settings_from_config(s.config["refine"])
     r = refine(s, st)
     ok = r.feasible
-    combo, values, f = r.combo[ok], r.values[ok], r.f[ok]
+    f, combo, values = r.archive()
     # A refined design equal to a grid design adds nothing: the grid row is kept.
     g_keep, r_keep = _merge(front_f, f)
     combo, values, f = combo[r_keep], values[r_keep], f[r_keep]
+    # Evaluated again by the kernel pareto.csv's columns come from (a separate program):
+    # a design whose margin rounds the other way there is dropped, never reported.
+    recheck = np.ones(combo.size, dtype=bool)
+    if combo.size:
+        _, g_check, status_check = design_metrics(s, combo, values)
+        recheck = (status_check == 0) & np.all(g_check <= 0, axis=1)
+    dropped_on_recheck = int((~recheck).sum())
+    if dropped_on_recheck:
+        combo, values, f = combo[recheck], values[recheck], f[recheck]
+        g_keep, r_keep = _merge(front_f, f)
+        combo, values, f = combo[r_keep], values[r_keep], f[r_keep]
     order = np.lexsort(tuple(f[:, j] for j in range(f.shape[1] - 1, -1, -1)))
     combo, values, f = combo[order], values[order], f[order]
     on_closed_form_front = int(combo.size)
@@ -872,8 +996,12 @@ def for_study(s: sweep.Setup, front_index: np.ndarray, front_f: np.ndarray,
         "problems": [x.problems for x in r.stages],
         "evaluations_per_problem": [x.steps + 1 for x in r.stages],
         "evaluations": r.evaluations,
+        "pair_screen_evaluations": r.screen_evaluations,
+        "start_grid_candidates": r.grid_candidates,
         "refined_feasible": int(ok.sum()),
         "refined_infeasible_dropped": int((~ok).sum()),
+        "evaluated_feasible_off_grid": int(r.archive()[0].shape[0]),
+        "dropped_on_recheck": dropped_on_recheck,
         "refined_on_closed_form_front": on_closed_form_front,
         "refined_rejected_by_time_domain": rejected if verified is not None else None,
         "front_size_grid": int(front_index.size),

@@ -379,6 +379,9 @@ REFINE_KEYS = {
     "densify": Key((int,), 4, _whole(0), "a whole number >= 0",
                    "designs interpolated between neighbouring front designs of one pair [-] "
                    "(0: none)"),
+    "start_k_s_count": Key((int,), 0, lambda v: v == 0 or v >= 2, "0 or a whole number >= 2",
+                           "k_s values of the grid refinement starts from, a subset of the "
+                           "study's k_s grid [-] (0: the whole study grid)"),
 }
 """The [refine] section: sea_opt.refine.RefineSettings fields (dimensionless) and `enabled`."""
 

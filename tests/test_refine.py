@@ -227,10 +227,13 @@ def test_hypervolume_4d_matches_pymoo(rng):
     # included. Both exact: agreement to rounding (1e-12 relative).
     from pymoo.indicators.hv import HV
 
-    for n in (1, 9, 150):
+    # The 400-point set has 12 levels and repeated rows, so most points are weakly dominated
+    # within or across levels: what each slice drops from the next must not change the sum.
+    for n, levels in ((1, 5), (9, 5), (150, 5), (400, 12)):
         P = rng.random((n, 4)) * 1.2
-        P[:, 2] = np.round(P[:, 2] * 5) / 5  # few distinct levels: the slicing coordinate
+        P[:, 2] = np.round(P[:, 2] * levels) / levels  # few distinct levels: the slicing axis
         P[::4, 0] = np.round(P[::4, 0], 1)
+        P = np.concatenate([P, P[: n // 10]])
         inside = P[np.all(P < 1.1, axis=1)]
         want = float(HV(ref_point=np.full(4, 1.1))(inside)) if inside.shape[0] else 0.0
         assert quality.hypervolume_4d(P) == pytest.approx(want, rel=1e-12, abs=1e-15)
@@ -251,3 +254,68 @@ def test_non_dominated_3d_matches_pairwise_definition(rng):
         want = ~np.any(le & lt, axis=0)
         np.testing.assert_array_equal(refine.non_dominated_3d(F), want)
         np.testing.assert_array_equal(pareto.non_dominated(F), want)
+
+
+def test_archived_iterates_are_exact_feasible_evaluations(tiny):
+    # Every iterate the front keeps was evaluated inside the solver (the forward pass of its
+    # value-and-gradient). Outside truth for its feasibility: sea_opt.model/constraints
+    # called directly; for its objectives: the separately compiled exact kernel. Same
+    # arithmetic in another XLA program: agreement to 1e-12 relative (fusion may reorder).
+    s, _, r = tiny
+    F, C, V = r.archive()
+    assert F.shape[0] > r.feasible.sum()  # iterates add designs beyond the final ones
+    pick = np.unique(np.linspace(0, F.shape[0] - 1, 120).astype(int))
+    assert np.all(independent_margins(s, C[pick], V[pick]) <= 1e-12)
+    _, status, f, ok = refine.evaluate_designs(s, C[pick], V[pick])
+    assert np.all(status == 0)
+    np.testing.assert_allclose(f, F[pick], rtol=1e-12)
+    # the merged front is the non-dominated set of the grid's and the archive's designs
+    gf = refine.evaluate_grid(s)
+    every = np.concatenate([gf.f[gf.feasible], F])
+    want = every[pareto.non_dominated(every)]
+    assert {tuple(x) for x in want} == {tuple(x) for x in r.front_f}
+
+
+def test_effort_curve_ends_at_the_result(tiny):
+    s, grid, r = tiny
+    curve = refine.effort_curve(s, r, grid)
+    assert curve[0][0] == grid.evaluations and curve[-1][0] == r.evaluations
+    assert curve[-1][1].tobytes() == r.front_f.tobytes()
+    counts = [n for n, _ in curve]
+    assert counts == sorted(counts)
+
+
+SCREEN_TEXT = TEXT.replace("impedance_band_hz = 5", "impedance_band_hz = 5\nrms_force_N = {rms}")
+
+
+def test_pair_screen_and_coarse_start(tmp_path):
+    # A continuous-force limit between the two leads' F_cont (∝ 1/lead) fails the 5 mm lead
+    # at every design. Outside truth: the whole grid, evaluated candidate by candidate.
+    p0 = tmp_path / "probe.toml"
+    p0.write_text(TEXT)
+    s0 = sweep.setup(load_config(p0), p0)
+    f_cont = s0.space.combo_arrays["F_cont"]
+    p = tmp_path / "screen.toml"
+    p.write_text(SCREEN_TEXT.format(rms=float(np.sqrt(f_cont[0] * f_cont[1]))))
+    s = sweep.setup(load_config(p), p)
+    pairs, spent = refine.screen_pairs(s)
+    assert spent == len(s.space.combos) == 2
+    whole = refine.evaluate_grid(s)
+    ic = s.space.unravel(whole.index)[0]
+    assert set(pairs.tolist()) == set(np.unique(ic[whole.feasible]).tolist())
+    assert pairs.size == 1
+    start = refine.start_grid(s, refine.RefineSettings())
+    assert start.evaluations == spent + whole.index.size // 2
+    # same feasible designs as the whole grid: nothing the screen dropped was feasible
+    assert set(start.index[start.feasible].tolist()) \
+        == set(whole.index[whole.feasible].tolist())
+    # a k_s subset keeps both ends of the study's k_s grid
+    coarse = refine.start_index(s.space, 3, pairs)
+    ik = s.space.unravel(coarse)[1]
+    assert sorted(set(ik.tolist())) == [0, 3, 6]
+    r = refine.refine(s, refine.RefineSettings(scalarizations=4, focus_scalarizations=4,
+                                               start_k_s_count=3))
+    assert r.evaluations == spent + coarse.size + sum(st.evaluations for st in r.stages)
+    assert set(r.front_combo.tolist()) <= set(pairs.tolist())
+    with pytest.raises(ValueError, match="RefineSettings.start_k_s_count"):
+        refine.RefineSettings(start_k_s_count=1)

@@ -40,6 +40,7 @@ def write(tmp_path, text):
     ("[refine]\ntemperature = 0\n", "refine.temperature"),
     ("[refine]\ndensify = true\n", "refine.densify"),
     ("[refine]\nrounds = \"3\"\n", "refine.rounds"),
+    ("[refine]\nstart_k_s_count = 1\n", "refine.start_k_s_count"),
 ])
 def test_bad_refine_key_names_key_and_file(tmp_path, capsys, section, needle):
     p = write(tmp_path, BASE + section)
@@ -99,9 +100,11 @@ def test_merged_pareto_csv(study_run):
     rf = summary["refinement"]
     assert rf["front_refined_rows"] == src.count("refined")
     assert rf["front_grid_rows"] == src.count("grid")
-    # grid + (rounds x steps + 1) per solved problem + 1 per interpolated design
+    # pair screen (one per pair) + grid + (rounds x steps + 1) per solved problem + 1 per
+    # interpolated design; both pairs pass the screen, so the start grid is the study's
+    assert rf["pair_screen_evaluations"] == 2 and rf["start_grid_candidates"] == 56
     assert rf["evaluations_per_problem"] == [11, 11, 1]
-    assert rf["evaluations"] == 56 + sum(n * e for n, e in zip(
+    assert rf["evaluations"] == 2 + 56 + sum(n * e for n, e in zip(
         rf["problems"], rf["evaluations_per_problem"], strict=True))
     assert rf["hypervolume_merged_front"] > rf["hypervolume_sweep_front"]
     # Refined rows: no grid index; design variables in user units reproduce the row's metrics

@@ -255,6 +255,30 @@ def cold_seconds(path: Path, settings: refine.RefineSettings, cache_dir: str | N
     return float(out.stdout.strip().splitlines()[-1])
 
 
+def nsga2_cold_seconds(path: Path, evaluations: int, pop: int, seed: int) -> float:
+    """NSGA-II's own wall-clock for `evaluations` as the first work of a fresh process: its
+    kernel's compilation included (imports and setup excluded), checkpoint bookkeeping
+    excluded as in the warm run; no persistent compilation cache."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "sys.path.insert(0, sys.argv[5])\n"
+        "import bench_race as br\n"
+        "from pathlib import Path\n"
+        "from sea_opt import study, sweep\n"
+        "p = Path(sys.argv[1])\n"
+        "s = sweep.setup(study.load_config(p), p)\n"
+        "_, _, sec = br.nsga2(s, int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), "
+        "checkpoints=1)\n"
+        "print(sec)\n")
+    out = subprocess.run([sys.executable, "-c", code, str(path), str(evaluations), str(pop),
+                          str(seed), str(ROOT / "benchmarks")],
+                         check=True, capture_output=True, text=True, cwd=ROOT)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def _progress(msg: str) -> None:
     import sys
 
@@ -355,6 +379,8 @@ def race(path: Path, factor: int, pop: int, seed: int, nsga_cap: int | None,
                              "refined_minus_nsga2_pct_points": 100 * (lv["hypervolume_fraction"]
                                                                       - h)})
     n99 = first(0.995)
+    if n99 is not None:
+        n99["seconds_cold"] = nsga2_cold_seconds(path, n99["evaluations"], pop, seed)
     ratios = {"final_refined_evaluations_over_reference": final["evaluations"]
               / meta["evaluations"],
               "reference_sweep_seconds_over_refined_final": meta["sweep_seconds"]
@@ -367,6 +393,8 @@ def race(path: Path, factor: int, pop: int, seed: int, nsga_cap: int | None,
         ratios["time_to_99.5pct_nsga2_over_refined_cold"] = n99["seconds"] / cold["fresh_process_s"]
         ratios["time_to_99.5pct_nsga2_over_refined_cold_persistent_cache"] = \
             n99["seconds"] / cold["persistent_cache_warm_s"]
+        ratios["time_to_99.5pct_both_cold_nsga2_over_refined"] = \
+            n99["seconds_cold"] / cold["fresh_process_s"]
     return {
         "study": name,
         "normalization": {"ideal": ideal.tolist(), "nadir": nadir.tolist(),

@@ -175,6 +175,12 @@ class Box:
         t = jnp.reshape(jnp.asarray(a), lead) + y * jnp.reshape(jnp.asarray(b - a), lead)
         return jnp.where(jnp.reshape(jnp.asarray(lg), lead), jnp.exp(t), t)
 
+    def to_values_host(self, y: np.ndarray) -> np.ndarray:
+        """`to_values` on the host in numpy (no device program): y (n × 3) → values (n × 3)."""
+        a, b, lg = self._ends()
+        t = a + np.asarray(y, dtype=np.float64) * (b - a)
+        return np.where(lg, np.exp(t), t)
+
     def to_unit(self, values: np.ndarray) -> np.ndarray:
         """Inverse of `to_values` on the host (clipped to [0, 1])."""
         a, b, lg = self._ends()
@@ -385,8 +391,7 @@ def screen_pairs(s: sweep.Setup) -> tuple[np.ndarray, int]:
         return np.arange(n_c, dtype=np.int64), 0
     index = np.ravel_multi_index((np.arange(n_c), np.full(n_c, n_k // 2), np.zeros(n_c, int),
                                   np.zeros(n_c, int)), ds.shape)
-    g = _grid_outputs(s, index)[0]
-    g = g[:, cols]
+    g = _exact_batches(s, *grid_values(ds, index))[0][:, cols]
     return np.flatnonzero(np.all(~(g > 0), axis=1)).astype(np.int64), int(n_c)
 
 
@@ -411,11 +416,44 @@ def start_grid(s: sweep.Setup, settings: RefineSettings) -> GridResult:
     `settings.start_k_s_count` k_s values (0: all of the study's). Its evaluations include
     the screen's."""
     t0 = time.perf_counter()
+    ds = s.space
     pairs, spent = screen_pairs(s)
-    g = evaluate_grid(s, start_index(s.space, settings.start_k_s_count, pairs))
-    g.screen_evaluations = spent
-    g.seconds = time.perf_counter() - t0
-    return g
+    index = start_index(ds, settings.start_k_s_count, pairs)
+    index = np.arange(ds.size, dtype=np.int64) if index is None else index
+    _, _, f, feasible = _exact_batches(s, *grid_values(ds, index))
+    return GridResult(index=index, f=f, feasible=feasible, seconds=time.perf_counter() - t0,
+                      screen_evaluations=spent)
+
+
+EXACT_BATCH = 2048
+"""Designs per call of the exact one-design kernel (`_exact_batches`): the pair screen, the
+start grid and the interpolated designs all run in batches of this size (the last padded),
+so one compiled program serves the three, whatever their counts."""
+
+
+def _exact_batches(s: sweep.Setup, combo: np.ndarray, values: np.ndarray):
+    """(margins, status, f, feasible) host arrays of designs (pair, (k_s, g1, g2) values)
+    through `_exact_kernel` in EXACT_BATCH-sized padded batches, every batch dispatched
+    before the first transfer."""
+    ds = s.space
+    n = int(combo.size)
+    k = len(s.objectives)
+    if n == 0:
+        return (np.empty((0, len(s.constraint_names))), np.empty(0, dtype=np.int64),
+                np.empty((0, k)), np.empty(0, dtype=bool))
+    kernel = _exact_kernel(len(ds.combos), ds.gain_mode == "targets", s.objectives,
+                           s.controller)
+    arrays = space.device_arrays(ds)
+    outs = []
+    for start in range(0, n, EXACT_BATCH):
+        m = min(EXACT_BATCH, n - start)
+        sl = np.full(EXACT_BATCH, start, dtype=np.int64)
+        sl[:m] = np.arange(start, start + m)
+        outs.append((m, kernel(jnp.asarray(combo[sl], dtype=jnp.int64),
+                               jnp.asarray(values[sl], dtype=jnp.float64), arrays, s.req,
+                               s.lim, s.sensor_resolution)))
+    got = [(m, jax.device_get(o)) for m, o in outs]
+    return tuple(np.concatenate([np.asarray(o[j])[:m] for m, o in got]) for j in range(4))
 
 
 def _grid_outputs(s: sweep.Setup, index: np.ndarray):
@@ -655,24 +693,10 @@ def _with_stage(front, st):
 
 def _densify(s: sweep.Setup, box: Box, vary: np.ndarray, front, count: int) -> Stage:
     """Interpolated designs between neighbouring front designs of each pair, evaluated
-    exactly (the sweep kernel, CHUNK-sized padded batches: one compiled program)."""
+    exactly (`_exact_batches`: the program the screen and the start grid use)."""
     combo, y = _segments(box, vary, *front, count)
-    values = np.asarray(box.to_values(jnp.asarray(y))) if combo.size else np.empty((0, 3))
-    ds = s.space
-    k = _exact_kernel(len(ds.combos), ds.gain_mode == "targets", s.objectives, s.controller)
-    arrays = space.device_arrays(ds)
-    outs = []
-    for start in range(0, combo.size, CHUNK):
-        m = min(CHUNK, combo.size - start)
-        sl = np.arange(start, start + CHUNK)
-        sl[m:] = start
-        outs.append((m, k(jnp.asarray(combo[sl]), jnp.asarray(values[sl]), arrays, s.req,
-                          s.lim, s.sensor_resolution)))
-    got = [(m, jax.device_get(o)) for m, o in outs]
-    f = np.concatenate([np.asarray(o[2])[:m] for m, o in got]) if got \
-        else np.empty((0, len(s.objectives)))
-    feas = np.concatenate([np.asarray(o[3])[:m] for m, o in got]) if got \
-        else np.empty(0, dtype=bool)
+    values = box.to_values_host(y)
+    _, _, f, feas = _exact_batches(s, combo, values)
     k = len(s.objectives)
     return Stage(combo=combo, values=values, f=f, feasible=feas,
                  path_values=np.empty((combo.size, 0, 3)), path_f=np.empty((combo.size, 0, k)),

@@ -176,10 +176,11 @@ class Box:
         return jnp.where(jnp.reshape(jnp.asarray(lg), lead), jnp.exp(t), t)
 
     def to_values_host(self, y: np.ndarray) -> np.ndarray:
-        """`to_values` on the host in numpy (no device program): y (n × 3) → values (n × 3)."""
+        """`to_values` on the host in numpy (no device program): y (n × 3) → values (n × 3),
+        clipped to [lo, hi] (exp(log hi) may round one ulp past hi)."""
         a, b, lg = self._ends()
         t = a + np.asarray(y, dtype=np.float64) * (b - a)
-        return np.where(lg, np.exp(t), t)
+        return np.clip(np.where(lg, np.exp(t), t), np.array(self.lo), np.array(self.hi))
 
     def to_unit(self, values: np.ndarray) -> np.ndarray:
         """Inverse of `to_values` on the host (clipped to [0, 1])."""

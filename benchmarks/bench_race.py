@@ -8,14 +8,16 @@ For each study:
   computed once and cached under results/front-quality/ as reference-<study>-<hash>.csv,
   keyed by a hash of the resolved study config and the factor;
 - grid family: the study grid at factors 1, 2, 4 (and the reference at 10);
-- refined: sea_opt.refine.refine on the study grid (its evaluations include the grid's) at
-  the effort levels of LADDER (best of 3 warm runs each); the smallest level reaching 99.5 %
-  is also timed cold in fresh processes, without and with JAX's persistent compilation cache;
-  the default level's effort curve is the merged front after 1 ... total gradient steps;
+- refined: sea_opt.refine.refine at the effort levels of LADDER (best of 3 warm runs each);
+  its evaluations include the pair screen's and the start grid's (the study grid, or 8 or
+  16 of its k_s values); its front holds every feasible design it evaluated; the smallest
+  level reaching 99.5 % is also timed cold in fresh processes, without and with JAX's
+  persistent compilation cache;
+  the largest level's effort curve is the merged front after 1 ... total gradient steps;
 - NSGA-II (pymoo 0.6): a pymoo Problem over (pair as a real in [0, n_pairs) floored, and the
   same unit box of log k_s, log ω_c, ζ_c); `_evaluate` calls the same jitted, vmapped exact
   kernel on the whole population; constraints as G = the sweep's margins; as many
-  evaluations as the default level used (or --nsga-cap); its front = the non-dominated
+  evaluations as the largest level used (or --nsga-cap); its front = the non-dominated
   feasible points of everything it evaluated (an archive; kinder to NSGA-II than its last
   population); checkpoints at log-spaced counts and at the levels' counts (time excludes the
   checkpoint bookkeeping).
@@ -215,13 +217,13 @@ LADDER = (
                           start_k_s_count=16),
     refine.RefineSettings(scalarizations=16, focus_scalarizations=64, densify=4,
                           start_k_s_count=16),
-    refine.RefineSettings(scalarizations=16, focus_scalarizations=192, densify=4,
-                          start_k_s_count=16),
-    refine.RefineSettings(scalarizations=16, focus_scalarizations=384, densify=4),
     refine.RefineSettings(),
+    refine.RefineSettings(focus_scalarizations=384, densify=4),
+    refine.RefineSettings(focus_scalarizations=768, densify=4),
 )
-"""Effort levels, smallest first (the last is the default). The smaller ones start from 8 or
-16 of the study's k_s values. Same rounds and steps: one compiled solver serves them all."""
+"""Effort levels, smallest first: the first four start from 8 or 16 of the study's k_s
+values, the fifth is the defaults (a study's `[refine]`), the last two add weights and
+interpolated designs. Same rounds and steps: one compiled solver serves them all."""
 
 
 def _settings_dict(st: refine.RefineSettings) -> dict:
@@ -339,7 +341,7 @@ def race(path: Path, factor: int, pop: int, seed: int, nsga_cap: int | None,
             cold["persistent_cache_filling_s"] = cold_seconds(path, st, d)
             cold["persistent_cache_warm_s"] = cold_seconds(path, st, d)
     _progress(f"{name}: cold runs done")
-    # The effort curve of the default level (iterates kept; not timed).
+    # The effort curve of the largest level (not timed).
     grid = refine.start_grid(s, LADDER[-1])
     r = refine.refine(s, LADDER[-1], grid=grid)
     ref_curve = [(n, quality.normalized_hypervolume(F, ideal, nadir) / hv_ref)
@@ -449,7 +451,7 @@ def main() -> None:
     ap.add_argument("--pop", type=int, default=200)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--nsga-cap", type=int, default=None,
-                    help="most NSGA-II evaluations (default: the refined default level's)")
+                    help="most NSGA-II evaluations (default: the largest refined level's)")
     ap.add_argument("--checkpoints", type=int, default=96,
                     help="log-spaced NSGA-II checkpoints (plus the effort levels' counts)")
     args = ap.parse_args()
@@ -466,7 +468,7 @@ def main() -> None:
         hypervolume_figure(
             OUT / f"{name}-hypervolume.png", name,
             {"grid (study grid x1, x2, x4, x10)": tuple(zip(*c["grid"], strict=True)),
-             "refined (default level: grid, then each stage's iterates)":
+             "refined (largest level: start grid, then each stage's evaluations)":
                  tuple(zip(*c["refined"], strict=True)),
              "refined effort levels (final fronts)": tuple(zip(*c["refined_levels"],
                                                                strict=True)),

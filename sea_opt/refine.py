@@ -98,14 +98,14 @@ class RefineSettings:
     """
 
     scalarizations: int = 16
-    focus_scalarizations: int = 768
+    focus_scalarizations: int = 192
     rounds: int = 2
     steps: int = 5
     learning_rate: float = 0.03
     penalty: float = 10.0
     penalty_growth: float = 4.0
     temperature: float = 0.01
-    densify: int = 4
+    densify: int = 0
     start_k_s_count: int = 0
 
     def __post_init__(self) -> None:

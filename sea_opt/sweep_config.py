@@ -363,7 +363,7 @@ REFINE_KEYS = {
                    "refined designs into pareto.csv"),
     "scalarizations": Key((int,), 16, _whole(1), "a whole number >= 1",
                           "weight vectors per (motor, transmission) pair in stage 1 [-]"),
-    "focus_scalarizations": Key((int,), 768, _whole(0), "a whole number >= 0",
+    "focus_scalarizations": Key((int,), 192, _whole(0), "a whole number >= 0",
                                 "weight vectors per pair on the front in stage 2 [-] "
                                 "(0 skips stage 2)"),
     "rounds": Key((int,), 2, _whole(1), "a whole number >= 1",
@@ -376,7 +376,7 @@ REFINE_KEYS = {
                           "a finite number >= 1", "mu factor per round [-]"),
     "temperature": Key(NUM, 0.01, _pos, "a positive number",
                        "smoothing of the Chebyshev maximum [-]"),
-    "densify": Key((int,), 4, _whole(0), "a whole number >= 0",
+    "densify": Key((int,), 0, _whole(0), "a whole number >= 0",
                    "designs interpolated between neighbouring front designs of one pair [-] "
                    "(0: none)"),
     "start_k_s_count": Key((int,), 0, lambda v: v == 0 or v >= 2, "0 or a whole number >= 2",

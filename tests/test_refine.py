@@ -42,7 +42,8 @@ names = ["large_force_bandwidth", "impedance_max"]
 plots = false
 """
 
-SETTINGS = refine.RefineSettings(scalarizations=8, focus_scalarizations=16, rounds=3, steps=60)
+SETTINGS = refine.RefineSettings(scalarizations=8, focus_scalarizations=16, rounds=3, steps=60,
+                                  densify=4)
 
 
 @pytest.fixture(scope="module")

@@ -20,7 +20,7 @@ BASE = (TEXT.replace('name = "refine-tiny"', 'name = "refine-study"')
                  'names = ["actuator_mass", "large_force_bandwidth", "impedance_max"]'))
 """test_refine's one-motor, two-lead study with mass as a third objective."""
 
-REFINE = "[refine]\nenabled = true\nscalarizations = 8\nfocus_scalarizations = 16\n"
+REFINE = "[refine]\nenabled = true\nscalarizations = 8\nfocus_scalarizations = 16\ndensify = 4\n"
 
 
 def write(tmp_path, text):

@@ -124,17 +124,13 @@ class Archive:
                 self._merge()
 
     def _merge(self) -> None:
-        # Incremental: O(|front| x |new|) comparisons, not O(|front|^2) (4-objective archives
-        # reach 10^5 points). New points dominated by the front are dropped, then front
-        # points dominated by the surviving new ones.
+        # The front of (front ∪ buffered points), by the exact O(n log² n)-type filter for 3
+        # and 4 objectives (4-objective archives reach 10^5 points; the generic filter is
+        # O(|front|^2) there).
         if self._buffer:
-            B = np.concatenate(self._buffer)
-            B = B[pareto.non_dominated(B)]
-            if self._front.shape[0]:
-                B = B[~pareto._cull(self._front, B)]
-                if B.shape[0]:
-                    self._front = self._front[~pareto._cull(B, self._front)]
-            self._front = np.concatenate([self._front, B])
+            A = np.concatenate([self._front, *self._buffer])
+            fast = A.shape[1] in (3, 4) and A.shape[0] > 0
+            self._front = A[pareto.non_dominated_fast(A) if fast else pareto.non_dominated(A)]
             self._buffer, self._buffered = [], 0
 
     @property

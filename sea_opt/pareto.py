@@ -304,3 +304,135 @@ def _dominated_or_equal(P: np.ndarray, X: np.ndarray) -> np.ndarray:
         Q = P[start:start + 256]
         out |= np.any(np.all(Q[:, None, :] <= X[None, :, :], axis=2), axis=0)
     return out
+
+
+def _dense_ranks(x: np.ndarray) -> tuple[np.ndarray, int]:
+    """Ranks 0..r−1 of the values of x, equal values sharing a rank (so ≤ between ranks is
+    ≤ between values, −0.0 and 0.0 included), and the count r of distinct values."""
+    values, inverse = np.unique(x, return_inverse=True)
+    return inverse.astype(np.int64).reshape(-1), int(values.size)
+
+
+def _dominated_2d_prefix(seg: np.ndarray, y: np.ndarray, z: np.ndarray, ny: int, nz: int,
+                         contrib: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """For each query row p: is there a contributor row q < p (array position) of the same
+    segment with y_q ≤ y_p and z_q ≤ z_p? (y, z: dense ranks below ny, nz; seg non-decreasing.)
+
+    Divide and conquer on the position, all blocks of one size at once: at pass m every pair
+    (q < p) whose positions first differ in bit m meets once, q in the left half of a block of
+    2^(m+1) positions and p in the right half. One pass sorts the rows taking part by (block
+    and segment, y, half) and takes a running minimum of the left rows' z per group (groups
+    kept apart by offsets, so one `np.minimum.accumulate` serves all). A query found dominated
+    leaves later passes, and so does a contributor that is also a query: whatever it would
+    have dominated, the earlier row dominating it dominates too. O(n log n) per pass, log₂ n
+    passes.
+    """
+    n = y.shape[0]
+    dominated = np.zeros(n, dtype=bool)
+    pos = np.arange(n, dtype=np.int64)
+    for m in range(max(1, int(n - 1).bit_length())):
+        right_half = ((pos >> m) & 1).astype(bool)
+        left = contrib & ~right_half & ~dominated
+        right = query & right_half & ~dominated
+        sel = np.flatnonzero(left | right)
+        if sel.size < 2:
+            continue
+        block = pos[sel] >> (m + 1)
+        s = seg[sel]
+        new = np.empty(sel.size, dtype=bool)
+        new[0] = True
+        new[1:] = (block[1:] != block[:-1]) | (s[1:] != s[:-1])
+        gid = np.cumsum(new) - 1
+        # Groups with a contributor on the left and a query on the right only.
+        has_left = np.bincount(gid, weights=left[sel], minlength=int(gid[-1]) + 1) > 0
+        has_right = np.bincount(gid, weights=right[sel], minlength=int(gid[-1]) + 1) > 0
+        useful = (has_left & has_right)[gid]
+        if not useful.any():
+            continue
+        sel, gid = sel[useful], gid[useful]
+        gid = np.cumsum(np.r_[True, gid[1:] != gid[:-1]]) - 1
+        half = right_half[sel]
+        key = gid * (2 * ny) + 2 * y[sel] + half
+        order = np.argsort(key)
+        rows = sel[order]
+        g = gid[order]
+        offset = (int(g[-1]) + 1 - g) * (nz + 1)
+        value = np.where(left[rows], z[rows], nz) + offset
+        best = np.minimum.accumulate(value) - offset
+        hit = right[rows] & (best <= z[rows])
+        dominated[rows[hit]] = True
+    return dominated & query
+
+
+def _dominated_unique_3d(R: np.ndarray, nr: list[int]) -> np.ndarray:
+    """Dominated rows of distinct rank rows R (n × 3) sorted lexicographically: a row is
+    dominated iff an earlier one is ≤ in columns 1 and 2 (≤ in column 0 by the order, and
+    distinct)."""
+    n = R.shape[0]
+    every = np.ones(n, dtype=bool)
+    return _dominated_2d_prefix(np.zeros(n, dtype=np.int64), R[:, 1], R[:, 2], nr[1], nr[2],
+                                every, every)
+
+
+def _dominated_unique_4d(R: np.ndarray, nr: list[int]) -> np.ndarray:
+    """Dominated rows of distinct rank rows R (n × 4) sorted lexicographically, column 0 the
+    level. Within a level: the 3-objective rule (an earlier row of the level ≤ in columns 2,
+    3). Across levels: divide and conquer on the level, all blocks at once: at pass m the
+    surviving rows of the lower half of each block of 2^(m+1) levels may dominate those of
+    the upper half, iff ≤ in columns 1..3 (strictly lower level): sorted by (block, column
+    1, lower first), that is the same two-column prefix question. Each (lower level, upper
+    level) pair meets in one pass; log₂ L passes for L levels."""
+    n = R.shape[0]
+    every = np.ones(n, dtype=bool)
+    level = R[:, 0]
+    dominated = _dominated_2d_prefix(level, R[:, 2], R[:, 3], nr[2], nr[3], every, every)
+    for m in range(int(nr[0] - 1).bit_length()):
+        upper = ((level >> m) & 1).astype(bool)
+        sel = np.flatnonzero(~dominated)
+        block = level[sel] >> (m + 1)
+        key = block * (2 * nr[1]) + 2 * R[sel, 1] + upper[sel]
+        order = np.argsort(key)
+        rows = sel[order]
+        up = upper[rows]
+        hit = _dominated_2d_prefix(block[order], R[rows, 2], R[rows, 3], nr[2], nr[3], ~up, up)
+        dominated[rows[hit]] = True
+    return dominated
+
+
+def non_dominated_fast(F: np.ndarray) -> np.ndarray:
+    """Boolean mask of the non-dominated rows of F (n × 3 or n × 4, minimization, finite).
+
+    Same answer as `non_dominated`: a row is dropped iff another row is ≤ in every column and
+    < in one; equal rows are all kept. Never O(n²): values are replaced by dense ranks, equal
+    rows merged, the distinct rows sorted lexicographically (a row can only be dominated by
+    an earlier one) and the question "is an earlier row ≤ in the other columns" answered by
+    divide and conquer with one sort per pass (`_dominated_2d_prefix`). 3 objectives:
+    O(n log² n). 4 objectives: the column with the fewest distinct values (L of them, the
+    actuator mass of a study) leads, and log₂ L cross-level passes are added:
+    O(n log² n · log L).
+    """
+    F = np.asarray(F, dtype=np.float64)
+    if F.ndim != 2 or F.shape[1] not in (3, 4):
+        raise ValueError(f"objectives must be an (n, 3) or (n, 4) array, got shape {F.shape}")
+    n, k = F.shape
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    if not np.all(np.isfinite(F)):
+        raise ValueError("objectives must be finite (flag invalid candidates before filtering)")
+    ranked = [_dense_ranks(F[:, j]) for j in range(k)]
+    if k == 4:
+        lead = int(np.argmin([r for _, r in ranked]))
+        ranked = [ranked[lead]] + [ranked[j] for j in range(k) if j != lead]
+    cols = [c for c, _ in ranked]
+    nr = [r for _, r in ranked]
+    order = np.lexsort(cols[::-1])
+    S = np.stack([c[order] for c in cols], axis=1)
+    first = np.empty(n, dtype=bool)
+    first[0] = True
+    first[1:] = np.any(S[1:] != S[:-1], axis=1)
+    unique_id = np.cumsum(first) - 1
+    U = S[first]
+    dominated = _dominated_unique_3d(U, nr) if k == 3 else _dominated_unique_4d(U, nr)
+    mask = np.empty(n, dtype=bool)
+    mask[order] = ~dominated[unique_id]
+    return mask

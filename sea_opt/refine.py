@@ -670,7 +670,17 @@ def non_dominated_3d(F: np.ndarray) -> np.ndarray:
 
 
 def _non_dominated(F: np.ndarray) -> np.ndarray:
-    return non_dominated_3d(F) if F.shape[1] == 3 else pareto.non_dominated(F)
+    """3 objectives: `non_dominated_3d` while f₀ (the actuator mass) takes at most 1000
+    values, where its per-value staircase merge is the faster (measured in
+    benchmarks/bench_nondominated.py), else `pareto.non_dominated_fast`; 4 objectives:
+    `pareto.non_dominated_fast`."""
+    if F.shape[1] == 3:
+        if F.shape[0] == 0 or np.unique(F[:, 0]).size <= 1000:
+            return non_dominated_3d(F)
+        return pareto.non_dominated_fast(F)
+    if F.shape[1] == 4 and F.shape[0]:
+        return pareto.non_dominated_fast(F)
+    return pareto.non_dominated(F)
 
 
 def _front(F, C, V, order: bool = True):

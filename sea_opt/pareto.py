@@ -329,38 +329,40 @@ def _dominated_2d_prefix(seg: np.ndarray, y: np.ndarray, z: np.ndarray, ny: int,
     """
     n = y.shape[0]
     dominated = np.zeros(n, dtype=bool)
-    pos = np.arange(n, dtype=np.int64)
+    pos = np.flatnonzero(contrib | query)  # the rows still taking part, by position
+    S, Y, Z, C, Q = seg[pos], y[pos], z[pos], contrib[pos], query[pos]
     for m in range(max(1, int(n - 1).bit_length())):
         right_half = ((pos >> m) & 1).astype(bool)
-        left = contrib & ~right_half & ~dominated
-        right = query & right_half & ~dominated
-        sel = np.flatnonzero(left | right)
-        if sel.size < 2:
+        part = np.flatnonzero((C & ~right_half) | (Q & right_half))
+        if part.size < 2:
             continue
-        block = pos[sel] >> (m + 1)
-        s = seg[sel]
-        new = np.empty(sel.size, dtype=bool)
+        block = pos[part] >> (m + 1)
+        s = S[part]
+        new = np.empty(part.size, dtype=bool)
         new[0] = True
-        new[1:] = (block[1:] != block[:-1]) | (s[1:] != s[:-1])
-        gid = np.cumsum(new) - 1
-        # Groups with a contributor on the left and a query on the right only.
-        has_left = np.bincount(gid, weights=left[sel], minlength=int(gid[-1]) + 1) > 0
-        has_right = np.bincount(gid, weights=right[sel], minlength=int(gid[-1]) + 1) > 0
-        useful = (has_left & has_right)[gid]
+        np.not_equal(block[1:], block[:-1], out=new[1:])
+        new[1:] |= s[1:] != s[:-1]
+        starts = np.flatnonzero(new)
+        ends = np.append(starts[1:], part.size) - 1
+        # Left rows precede right rows in a group: it has both iff it opens with a left row
+        # and closes with a right one. Only such groups take part.
+        rh = right_half[part]
+        useful = ~rh[starts] & rh[ends]
         if not useful.any():
             continue
-        sel, gid = sel[useful], gid[useful]
-        gid = np.cumsum(np.r_[True, gid[1:] != gid[:-1]]) - 1
-        half = right_half[sel]
-        key = gid * (2 * ny) + 2 * y[sel] + half
-        order = np.argsort(key)
-        rows = sel[order]
-        g = gid[order]
+        gid = np.cumsum(new) - 1
+        take = useful[gid]
+        part, gid, rh = part[take], gid[take], rh[take]
+        order = np.argsort(gid * (2 * ny) + 2 * Y[part] + rh)
+        rows, g, rh = part[order], gid[order], rh[order]
         offset = (int(g[-1]) + 1 - g) * (nz + 1)
-        value = np.where(left[rows], z[rows], nz) + offset
-        best = np.minimum.accumulate(value) - offset
-        hit = right[rows] & (best <= z[rows])
-        dominated[rows[hit]] = True
+        best = np.minimum.accumulate(np.where(rh, nz, Z[rows]) + offset) - offset
+        hit = rows[rh & (best <= Z[rows])]
+        if hit.size:
+            dominated[pos[hit]] = True
+            keep = np.ones(pos.size, dtype=bool)
+            keep[hit] = False
+            pos, S, Y, Z, C, Q = pos[keep], S[keep], Y[keep], Z[keep], C[keep], Q[keep]
     return dominated & query
 
 
@@ -399,6 +401,21 @@ def _dominated_unique_4d(R: np.ndarray, nr: list[int]) -> np.ndarray:
     return dominated
 
 
+def _packed(cols: list[np.ndarray], counts: list[int]) -> list[np.ndarray]:
+    """Rank columns packed, left to right, into as few int64 keys as keep every product of
+    counts below 2⁶² (lexicographic order of the keys = that of the columns)."""
+    keys = [cols[0].copy()]
+    span = counts[0]
+    for c, r in zip(cols[1:], counts[1:], strict=True):
+        if span * r < 1 << 62:
+            keys[-1] = keys[-1] * r + c
+            span *= r
+        else:
+            keys.append(c.copy())
+            span = r
+    return keys
+
+
 def non_dominated_fast(F: np.ndarray) -> np.ndarray:
     """Boolean mask of the non-dominated rows of F (n × 3 or n × 4, minimization, finite).
 
@@ -419,20 +436,29 @@ def non_dominated_fast(F: np.ndarray) -> np.ndarray:
         return np.zeros(0, dtype=bool)
     if not np.all(np.isfinite(F)):
         raise ValueError("objectives must be finite (flag invalid candidates before filtering)")
-    ranked = [_dense_ranks(F[:, j]) for j in range(k)]
+    # Rows the equal-weight champion dominates are dominated; every non-dominated row
+    # survives this O(n k) pass, so the front of the survivors is the front.
+    alive = _first_cull(F)
+    G = F[alive]
+    ranked = [_dense_ranks(G[:, j]) for j in range(k)]
     if k == 4:
         lead = int(np.argmin([r for _, r in ranked]))
         ranked = [ranked[lead]] + [ranked[j] for j in range(k) if j != lead]
     cols = [c for c, _ in ranked]
     nr = [r for _, r in ranked]
-    order = np.lexsort(cols[::-1])
-    S = np.stack([c[order] for c in cols], axis=1)
-    first = np.empty(n, dtype=bool)
+    keys = _packed(cols, nr)
+    order = np.lexsort(keys[::-1]) if len(keys) > 1 else np.argsort(keys[0], kind="stable")
+    first = np.empty(alive.size, dtype=bool)
     first[0] = True
-    first[1:] = np.any(S[1:] != S[:-1], axis=1)
+    first[1:] = False
+    for key in keys:
+        sk = key[order]
+        first[1:] |= sk[1:] != sk[:-1]
     unique_id = np.cumsum(first) - 1
-    U = S[first]
+    U = np.stack([c[order[first]] for c in cols], axis=1)
     dominated = _dominated_unique_3d(U, nr) if k == 3 else _dominated_unique_4d(U, nr)
-    mask = np.empty(n, dtype=bool)
-    mask[order] = ~dominated[unique_id]
+    kept = np.empty(alive.size, dtype=bool)
+    kept[order] = ~dominated[unique_id]
+    mask = np.zeros(n, dtype=bool)
+    mask[alive[kept]] = True
     return mask

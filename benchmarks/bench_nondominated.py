@@ -12,6 +12,7 @@ Data (minimization form, seeded):
   (benchmarks/bench_race.py's nsga2, population 200, seed 0, N evaluations; 0 skips it);
 - 3-D, 10^6 rows, 10^5 distinct column-0 values: uniform (a small front) and on the simplex
   f0 + f1 + f2 = 1 (every row on the front);
+- biped-knee's default refinement, warm, with the new and the old refine._non_dominated;
 - 3-D refined-front-like, 50,000-100,000 rows on the simplex with L column-0 levels: the
   non_dominated_3d / non_dominated_fast choice in refine._non_dominated (L <= 1000).
 The generic filter is O(n · |front|): it is timed on the first 20,000 rows only, beside the
@@ -151,6 +152,41 @@ def archive_merge(A: np.ndarray) -> None:
               f"{t_new:.3f} s (ratio {t_old / t_new:.0f}x); merged front {new.shape[0]}")
 
 
+def refine_warm() -> None:
+    """Warm refine() at the defaults on biped-knee with refine._non_dominated as now and as it
+    was (the generic filter for 4 objectives); same front asserted."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    from sea_opt import study, sweep
+
+    path = Path(__file__).resolve().parent.parent / "studies" / "biped-knee.toml"
+    s = sweep.setup(study.load_config(path), path)
+    now = refine._non_dominated
+
+    def before(F: np.ndarray) -> np.ndarray:
+        return refine.non_dominated_3d(F) if F.shape[1] == 3 else pareto.non_dominated(F)
+
+    refine.refine(s)  # compile
+    print("\nbiped-knee, refine() at the defaults, warm (best of 2):")
+    fronts = []
+    try:
+        for name, f in (("generic filter", before), ("non_dominated_fast", now)):
+            refine._non_dominated = f
+            best = None
+            for _ in range(2):
+                r = refine.refine(s)
+                if best is None or r.seconds["total_s"] < best.seconds["total_s"]:
+                    best = r
+            fronts.append(best.front_f)
+            print(f"  {name}: total {best.seconds['total_s']:.2f} s, of which densify front "
+                  f"filtering {best.seconds['densify_front_s']:.2f} s; front "
+                  f"{best.front_f.shape[0]}")
+    finally:
+        refine._non_dominated = now
+    assert np.array_equal(fronts[0], fronts[1]), "refined fronts differ"
+
+
 def refine_rule(rng: np.random.Generator) -> None:
     print("\n3-D on the simplex, L column-0 levels: refine.non_dominated_3d vs non_dominated_fast"
           " (refine._non_dominated takes non_dominated_3d for L <= 1000)")
@@ -168,6 +204,8 @@ def refine_rule(rng: np.random.Generator) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--no-refine", action="store_true",
+                    help="skip the warm refine() timing on biped-knee")
     ap.add_argument("--nsga-evaluations", type=int, default=400_000,
                     help="NSGA-II evaluations for the biped-knee archive data (0: skip)")
     args = ap.parse_args()
@@ -186,6 +224,8 @@ def main() -> None:
     S = np.column_stack([f0, u * (1 - f0), (1 - u) * (1 - f0)])
     compare("3-D on the simplex, column 0 integer / 10^5", S)
     refine_rule(rng)
+    if not args.no_refine:
+        refine_warm()
 
 
 if __name__ == "__main__":

@@ -14,6 +14,12 @@ O(n²) comparison over all points:
   O(n k) for the first cull plus O(m log m + m · |front| · k) on the m survivors; a front
   that is a large share of n (strongly conflicting objectives) approaches O(n · |front|).
 
+`non_dominated_fast(F)` (k = 3, 4) gives the same mask and is never O(n²): values become
+dense ranks, equal rows are merged, and "is a lexicographically earlier row ≤ in the other
+columns" is answered by divide and conquer with one sort per pass; O(n log² n) for k = 3,
+O(n log² n · log L) for k = 4 with L the distinct values of its sparsest column (the
+actuator mass of a study). Use it for large fronts (10⁵ rows and more).
+
 Equal rows do not dominate each other: duplicates on the front are all kept.
 
 Hypervolume of a front (minimization) in coordinates normalized by stated ideal and nadir

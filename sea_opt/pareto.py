@@ -14,6 +14,12 @@ O(n²) comparison over all points:
   O(n k) for the first cull plus O(m log m + m · |front| · k) on the m survivors; a front
   that is a large share of n (strongly conflicting objectives) approaches O(n · |front|).
 
+`non_dominated_fast(F)` (k = 3, 4) gives the same mask and is never O(n²): values become
+dense ranks, equal rows are merged, and "is a lexicographically earlier row ≤ in the other
+columns" is answered by divide and conquer with one sort per pass; O(n log² n) for k = 3,
+O(n log² n · log L) for k = 4 with L the distinct values of its sparsest column (the
+actuator mass of a study). Use it for large fronts (10⁵ rows and more).
+
 Equal rows do not dominate each other: duplicates on the front are all kept.
 
 Hypervolume of a front (minimization) in coordinates normalized by stated ideal and nadir
@@ -304,3 +310,161 @@ def _dominated_or_equal(P: np.ndarray, X: np.ndarray) -> np.ndarray:
         Q = P[start:start + 256]
         out |= np.any(np.all(Q[:, None, :] <= X[None, :, :], axis=2), axis=0)
     return out
+
+
+def _dense_ranks(x: np.ndarray) -> tuple[np.ndarray, int]:
+    """Ranks 0..r−1 of the values of x, equal values sharing a rank (so ≤ between ranks is
+    ≤ between values, −0.0 and 0.0 included), and the count r of distinct values."""
+    values, inverse = np.unique(x, return_inverse=True)
+    return inverse.astype(np.int64).reshape(-1), int(values.size)
+
+
+def _dominated_2d_prefix(seg: np.ndarray, y: np.ndarray, z: np.ndarray, ny: int, nz: int,
+                         contrib: np.ndarray, query: np.ndarray) -> np.ndarray:
+    """For each query row p: is there a contributor row q < p (array position) of the same
+    segment with y_q ≤ y_p and z_q ≤ z_p? (y, z: dense ranks below ny, nz; seg non-decreasing.)
+
+    Divide and conquer on the position, all blocks of one size at once: at pass m every pair
+    (q < p) whose positions first differ in bit m meets once, q in the left half of a block of
+    2^(m+1) positions and p in the right half. One pass sorts the rows taking part by (block
+    and segment, y, half) and takes a running minimum of the left rows' z per group (groups
+    kept apart by offsets, so one `np.minimum.accumulate` serves all). A query found dominated
+    leaves later passes, and so does a contributor that is also a query: whatever it would
+    have dominated, the earlier row dominating it dominates too. O(n log n) per pass, log₂ n
+    passes.
+    """
+    n = y.shape[0]
+    dominated = np.zeros(n, dtype=bool)
+    pos = np.flatnonzero(contrib | query)  # the rows still taking part, by position
+    S, Y, Z, C, Q = seg[pos], y[pos], z[pos], contrib[pos], query[pos]
+    for m in range(max(1, int(n - 1).bit_length())):
+        right_half = ((pos >> m) & 1).astype(bool)
+        part = np.flatnonzero((C & ~right_half) | (Q & right_half))
+        if part.size < 2:
+            continue
+        block = pos[part] >> (m + 1)
+        s = S[part]
+        new = np.empty(part.size, dtype=bool)
+        new[0] = True
+        np.not_equal(block[1:], block[:-1], out=new[1:])
+        new[1:] |= s[1:] != s[:-1]
+        starts = np.flatnonzero(new)
+        ends = np.append(starts[1:], part.size) - 1
+        # Left rows precede right rows in a group: it has both iff it opens with a left row
+        # and closes with a right one. Only such groups take part.
+        rh = right_half[part]
+        useful = ~rh[starts] & rh[ends]
+        if not useful.any():
+            continue
+        gid = np.cumsum(new) - 1
+        take = useful[gid]
+        part, gid, rh = part[take], gid[take], rh[take]
+        order = np.argsort(gid * (2 * ny) + 2 * Y[part] + rh)
+        rows, g, rh = part[order], gid[order], rh[order]
+        offset = (int(g[-1]) + 1 - g) * (nz + 1)
+        best = np.minimum.accumulate(np.where(rh, nz, Z[rows]) + offset) - offset
+        hit = rows[rh & (best <= Z[rows])]
+        if hit.size:
+            dominated[pos[hit]] = True
+            keep = np.ones(pos.size, dtype=bool)
+            keep[hit] = False
+            pos, S, Y, Z, C, Q = pos[keep], S[keep], Y[keep], Z[keep], C[keep], Q[keep]
+    return dominated & query
+
+
+def _dominated_unique_3d(R: np.ndarray, nr: list[int]) -> np.ndarray:
+    """Dominated rows of distinct rank rows R (n × 3) sorted lexicographically: a row is
+    dominated iff an earlier one is ≤ in columns 1 and 2 (≤ in column 0 by the order, and
+    distinct)."""
+    n = R.shape[0]
+    every = np.ones(n, dtype=bool)
+    return _dominated_2d_prefix(np.zeros(n, dtype=np.int64), R[:, 1], R[:, 2], nr[1], nr[2],
+                                every, every)
+
+
+def _dominated_unique_4d(R: np.ndarray, nr: list[int]) -> np.ndarray:
+    """Dominated rows of distinct rank rows R (n × 4) sorted lexicographically, column 0 the
+    level. Within a level: the 3-objective rule (an earlier row of the level ≤ in columns 2,
+    3). Across levels: divide and conquer on the level, all blocks at once: at pass m the
+    surviving rows of the lower half of each block of 2^(m+1) levels may dominate those of
+    the upper half, iff ≤ in columns 1..3 (strictly lower level): sorted by (block, column
+    1, lower first), that is the same two-column prefix question. Each (lower level, upper
+    level) pair meets in one pass; log₂ L passes for L levels."""
+    n = R.shape[0]
+    every = np.ones(n, dtype=bool)
+    level = R[:, 0]
+    dominated = _dominated_2d_prefix(level, R[:, 2], R[:, 3], nr[2], nr[3], every, every)
+    for m in range(int(nr[0] - 1).bit_length()):
+        upper = ((level >> m) & 1).astype(bool)
+        sel = np.flatnonzero(~dominated)
+        block = level[sel] >> (m + 1)
+        key = block * (2 * nr[1]) + 2 * R[sel, 1] + upper[sel]
+        order = np.argsort(key)
+        rows = sel[order]
+        up = upper[rows]
+        hit = _dominated_2d_prefix(block[order], R[rows, 2], R[rows, 3], nr[2], nr[3], ~up, up)
+        dominated[rows[hit]] = True
+    return dominated
+
+
+def _packed(cols: list[np.ndarray], counts: list[int]) -> list[np.ndarray]:
+    """Rank columns packed, left to right, into as few int64 keys as keep every product of
+    counts below 2⁶² (lexicographic order of the keys = that of the columns)."""
+    keys = [cols[0].copy()]
+    span = counts[0]
+    for c, r in zip(cols[1:], counts[1:], strict=True):
+        if span * r < 1 << 62:
+            keys[-1] = keys[-1] * r + c
+            span *= r
+        else:
+            keys.append(c.copy())
+            span = r
+    return keys
+
+
+def non_dominated_fast(F: np.ndarray) -> np.ndarray:
+    """Boolean mask of the non-dominated rows of F (n × 3 or n × 4, minimization, finite).
+
+    Same answer as `non_dominated`: a row is dropped iff another row is ≤ in every column and
+    < in one; equal rows are all kept. Never O(n²): values are replaced by dense ranks, equal
+    rows merged, the distinct rows sorted lexicographically (a row can only be dominated by
+    an earlier one) and the question "is an earlier row ≤ in the other columns" answered by
+    divide and conquer with one sort per pass (`_dominated_2d_prefix`). 3 objectives:
+    O(n log² n). 4 objectives: the column with the fewest distinct values (L of them, the
+    actuator mass of a study) leads, and log₂ L cross-level passes are added:
+    O(n log² n · log L).
+    """
+    F = np.asarray(F, dtype=np.float64)
+    if F.ndim != 2 or F.shape[1] not in (3, 4):
+        raise ValueError(f"objectives must be an (n, 3) or (n, 4) array, got shape {F.shape}")
+    n, k = F.shape
+    if n == 0:
+        return np.zeros(0, dtype=bool)
+    if not np.all(np.isfinite(F)):
+        raise ValueError("objectives must be finite (flag invalid candidates before filtering)")
+    # Rows the equal-weight champion dominates are dominated; every non-dominated row
+    # survives this O(n k) pass, so the front of the survivors is the front.
+    alive = _first_cull(F)
+    G = F[alive]
+    ranked = [_dense_ranks(G[:, j]) for j in range(k)]
+    if k == 4:
+        lead = int(np.argmin([r for _, r in ranked]))
+        ranked = [ranked[lead]] + [ranked[j] for j in range(k) if j != lead]
+    cols = [c for c, _ in ranked]
+    nr = [r for _, r in ranked]
+    keys = _packed(cols, nr)
+    order = np.lexsort(keys[::-1]) if len(keys) > 1 else np.argsort(keys[0], kind="stable")
+    first = np.empty(alive.size, dtype=bool)
+    first[0] = True
+    first[1:] = False
+    for key in keys:
+        sk = key[order]
+        first[1:] |= sk[1:] != sk[:-1]
+    unique_id = np.cumsum(first) - 1
+    U = np.stack([c[order[first]] for c in cols], axis=1)
+    dominated = _dominated_unique_3d(U, nr) if k == 3 else _dominated_unique_4d(U, nr)
+    kept = np.empty(alive.size, dtype=bool)
+    kept[order] = ~dominated[unique_id]
+    mask = np.zeros(n, dtype=bool)
+    mask[alive[kept]] = True
+    return mask

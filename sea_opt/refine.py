@@ -982,7 +982,7 @@ class StudyRefinement:
 def _merge(grid_f: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Masks of the grid rows and the refined rows on the front of their union."""
     A = np.concatenate([grid_f, f])
-    keep = pareto.non_dominated(A) if A.shape[0] else np.zeros(0, dtype=bool)
+    keep = _non_dominated(A) if A.shape[0] else np.zeros(0, dtype=bool)
     return keep[:grid_f.shape[0]], keep[grid_f.shape[0]:]
 
 

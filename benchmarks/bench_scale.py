@@ -4,16 +4,16 @@ candidates/s of the sweep on one and on four CPU host devices.
 Run: flock /tmp/sea-opt-bench.lock python benchmarks/bench_scale.py
      [--sizes 1e4 1e5 1e6 1e7 1e8] [--device-size 1e7] [--out results/scaling]
 
-The robinson1999 study (catalog motors x standard leads x 12 gain targets = 1584 candidates
-per k_s value) is scaled with --set spring.k_s_count; the time-domain stage is switched off
-(--set verify.enabled=false: it rolls out a bounded set of designs, not N of them), plots
-stay on. Every size runs in a fresh child process; its wall time (imports included) and
-peak resident memory (ru_maxrss from wait4) are recorded, with the study's own timings from
-summary.json. Slopes of log(time) and log(memory) against log(N) are fitted over 1e6..1e8
-(where fixed costs no longer dominate) and over every size; the figure and
-results/scaling/scaling.json record them. The device comparison runs the same study at
---device-size with XLA_FLAGS=--xla_force_host_platform_device_count=1 and =4 and compares
-the evaluation rate (summary.json evaluate_s) and the results' bytes.
+The robinson1999 study (catalog motors x standard leads x 12 gain targets candidates per k_s
+value: 4896 with the 33-motor catalog) is scaled with --set spring.k_s_count; the
+time-domain stage is switched off (--set verify.enabled=false: it rolls out a bounded set of
+designs, not N of them), plots stay on. Every size runs in a fresh child process; its wall
+time (imports included) and peak resident memory (ru_maxrss from wait4) are recorded, with
+the study's own timings from summary.json. Slopes of log(time) and log(memory) against
+log(N) are fitted over 1e6..1e8 (where fixed costs no longer dominate) and over every size;
+the figure and results/scaling/scaling.json record them. The device comparison runs the same
+study at --device-size with XLA_FLAGS=--xla_force_host_platform_device_count=1 and =4 and
+compares the evaluation rate (summary.json evaluate_s) and the results' bytes.
 """
 
 from __future__ import annotations
@@ -33,8 +33,20 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
 STUDY = ROOT / "studies" / "robinson1999.toml"
-PER_K = 1584
-"""Candidates per k_s value in robinson1999 (checked against the summary of every run)."""
+
+
+def _per_k() -> int:
+    """Candidates per k_s value in robinson1999: pairs × gain targets (checked against the
+    summary of every run)."""
+    sys.path.insert(0, str(ROOT))
+    from sea_opt import study, sweep
+
+    s = sweep.setup(study.load_config(STUDY), STUDY)
+    n_c, _, n_1, n_2 = s.space.shape
+    return n_c * n_1 * n_2
+
+
+PER_K = _per_k()
 
 
 def run(n_target: float, out: Path, devices: int | None = None) -> dict:
@@ -149,7 +161,7 @@ def main() -> None:
     plot(rows, fits, args.out / "scaling.png")
     report = {
         "command": "flock /tmp/sea-opt-bench.lock python benchmarks/bench_scale.py",
-        "study": "studies/robinson1999.toml, --set spring.k_s_count=round(N/1584), "
+        "study": f"studies/robinson1999.toml, --set spring.k_s_count=round(N/{PER_K}), "
                  "--set verify.enabled=false",
         "machine": {"platform": platform.platform(), "cpu_count": os.cpu_count()},
         "sizes": rows, "slopes": fits,

@@ -190,6 +190,23 @@ class Box:
         return np.clip((t - a) / span, 0.0, 1.0)
 
 
+_ARRAYS: list = []
+"""(design space, its device arrays) of the last few design spaces refined: every kernel
+call of one refinement takes the same arrays, built once (the host-to-device copies cost
+more than a small solve)."""
+
+
+def _device_arrays(ds: space.DesignSpace) -> dict:
+    """`space.device_arrays(ds)`, kept for the last 4 design space objects (by identity)."""
+    for d, a in _ARRAYS:
+        if d is ds:
+            return a
+    a = space.device_arrays(ds)
+    _ARRAYS.insert(0, (ds, a))
+    del _ARRAYS[4:]
+    return a
+
+
 # ---------------------------------------------------------------------------------------------
 # ONE continuous design through the sweep's kernel
 
@@ -237,7 +254,7 @@ def evaluate_designs(s: sweep.Setup, combo: np.ndarray, values: np.ndarray):
     ds = s.space
     k = _exact_kernel(len(ds.combos), ds.gain_mode == "targets", s.objectives, s.controller)
     out = k(jnp.asarray(combo, dtype=jnp.int64), jnp.asarray(values, dtype=jnp.float64),
-            space.device_arrays(ds), s.req, s.lim, s.sensor_resolution)
+            _device_arrays(ds), s.req, s.lim, s.sensor_resolution)
     return tuple(np.asarray(v) for v in jax.device_get(out))
 
 
@@ -426,7 +443,7 @@ def start_grid(s: sweep.Setup, settings: RefineSettings) -> GridResult:
                       screen_evaluations=spent)
 
 
-EXACT_BATCH = 2048
+EXACT_BATCH = 512
 """Designs per call of the exact one-design kernel (`_exact_batches`): the pair screen, the
 start grid and the interpolated designs all run in batches of this size (the last padded),
 so one compiled program serves the three, whatever their counts."""
@@ -444,7 +461,7 @@ def _exact_batches(s: sweep.Setup, combo: np.ndarray, values: np.ndarray):
                 np.empty((0, k)), np.empty(0, dtype=bool))
     kernel = _exact_kernel(len(ds.combos), ds.gain_mode == "targets", s.objectives,
                            s.controller)
-    arrays = space.device_arrays(ds)
+    arrays = _device_arrays(ds)
     outs = []
     for start in range(0, n, EXACT_BATCH):
         m = min(EXACT_BATCH, n - start)
@@ -469,7 +486,7 @@ def _grid_outputs(s: sweep.Setup, index: np.ndarray):
     chunk = min(s.config["outputs"]["chunk_size"], n)
     kernel = sweep._batched_kernel(ds.shape, ds.gain_mode == "targets", s.objectives,
                                    s.controller)
-    arrays = space.device_arrays(ds)
+    arrays = _device_arrays(ds)
     outs = []
     for start in range(0, n, chunk):
         m = min(chunk, n - start)
@@ -631,7 +648,7 @@ def _stage(s: sweep.Setup, box: Box, varying: tuple[int, ...], settings: RefineS
     ds = s.space
     solve = _solver(len(ds.combos), ds.gain_mode == "targets", s.objectives, box, varying,
                     _solve_key(settings), s.controller)
-    arrays = space.device_arrays(ds)
+    arrays = _device_arrays(ds)
     n = rows[0].shape[0]
     outs = []
     for start in range(0, n, CHUNK):
@@ -897,7 +914,7 @@ def design_metrics(s: sweep.Setup, combo: np.ndarray, values: np.ndarray):
     ds = s.space
     k = _metrics_kernel(len(ds.combos), ds.gain_mode == "targets", s.controller)
     out = k(jnp.asarray(combo, dtype=jnp.int64), jnp.asarray(values, dtype=jnp.float64),
-            space.device_arrays(ds), s.req, s.lim, s.sensor_resolution)
+            _device_arrays(ds), s.req, s.lim, s.sensor_resolution)
     return tuple(np.asarray(v) for v in jax.device_get(out))
 
 

@@ -9,8 +9,8 @@ For each study:
   keyed by a hash of the resolved study config and the factor;
 - grid family: the study grid at factors 1, 2, 4 (and the reference at 10);
 - refined: sea_opt.refine.refine at the effort levels of LADDER (best of 3 warm runs each);
-  its evaluations include the pair screen's and the start grid's (the study grid, or 8 or
-  16 of its k_s values); its front holds every feasible design it evaluated; the smallest
+  its evaluations include the pair screen's and the start grid's (the study grid, or 8 of
+  its k_s values); its front holds every feasible design it evaluated; the smallest
   level reaching 99.5 % is also timed cold in fresh processes, without and with JAX's
   persistent compilation cache;
   the largest level's effort curve is the merged front after 1 ... total gradient steps;
@@ -207,19 +207,20 @@ def nsga2(s: sweep.Setup, evaluations: int, pop: int, seed: int, checkpoints: in
 
 
 LADDER = (
-    refine.RefineSettings(scalarizations=4, focus_scalarizations=8, densify=1, start_k_s_count=8),
-    refine.RefineSettings(scalarizations=8, focus_scalarizations=16, densify=2, start_k_s_count=8),
-    refine.RefineSettings(scalarizations=8, focus_scalarizations=32, densify=2,
-                          start_k_s_count=16),
-    refine.RefineSettings(scalarizations=16, focus_scalarizations=64, densify=4,
-                          start_k_s_count=16),
+    refine.RefineSettings(scalarizations=4, focus_scalarizations=8, start_k_s_count=8),
+    refine.RefineSettings(scalarizations=8, focus_scalarizations=16, start_k_s_count=8),
+    refine.RefineSettings(scalarizations=16, focus_scalarizations=32, start_k_s_count=8),
+    refine.RefineSettings(scalarizations=16, focus_scalarizations=64, start_k_s_count=8),
+    refine.RefineSettings(scalarizations=16, focus_scalarizations=192, start_k_s_count=8),
     refine.RefineSettings(),
-    refine.RefineSettings(focus_scalarizations=384, densify=4),
-    refine.RefineSettings(focus_scalarizations=768, densify=4),
+    refine.RefineSettings(scalarizations=16, focus_scalarizations=768, start_k_s_count=8),
+    refine.RefineSettings(scalarizations=16, focus_scalarizations=1536, start_k_s_count=8),
 )
-"""Effort levels, smallest first: the first four start from 8 or 16 of the study's k_s
-values, the fifth is the defaults (a study's `[refine]`), the last two add weights and
-interpolated designs. Same rounds and steps: one compiled solver serves them all."""
+"""Effort levels, smallest first: every level but the defaults (the sixth, what a study's
+`[refine]` runs: the whole study grid as start) starts from 8 of the study's k_s values; none
+interpolates (`densify` 0: on biped-knee's three varying objectives interpolated designs
+cost more hypervolume per evaluation than more weights). Same rounds and steps: one compiled
+solver serves them all."""
 
 
 def _settings_dict(st: refine.RefineSettings) -> dict:

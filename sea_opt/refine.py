@@ -686,11 +686,18 @@ def _segments(box: Box, vary: np.ndarray, F: np.ndarray, C: np.ndarray, V: np.nd
             a_idx.append(rows[:-1])
             b_idx.append(rows[1:])
         else:
-            d = np.linalg.norm(Z[rows][:, None, :] - Z[rows][None, :, :], axis=2)
-            np.fill_diagonal(d, np.inf)
-            near = np.argsort(d, axis=1, kind="stable")[:, :min(2, rows.size - 1)]
-            pairs = {(min(i, j), max(i, j)) for i in range(rows.size) for j in near[i]}
-            pairs = np.array(sorted(pairs), dtype=np.int64)
+            # The two nearest other designs of each (k-d tree: O(n log n), not the O(n²)
+            # distance matrix), each neighbour pair once.
+            from scipy.spatial import cKDTree
+
+            P = Z[rows]
+            k = min(3, rows.size)
+            _, near = cKDTree(P).query(P, k=k)
+            i = np.repeat(np.arange(rows.size), k)
+            j = near.reshape(-1)
+            ok = (j != i) & (j < rows.size)
+            pairs = np.unique(np.stack([np.minimum(i[ok], j[ok]), np.maximum(i[ok], j[ok])],
+                                       axis=1), axis=0)
             a_idx.append(rows[pairs[:, 0]])
             b_idx.append(rows[pairs[:, 1]])
     if not a_idx:

@@ -320,3 +320,31 @@ def test_pair_screen_and_coarse_start(tmp_path):
     assert set(r.front_combo.tolist()) <= set(pairs.tolist())
     with pytest.raises(ValueError, match="RefineSettings.start_k_s_count"):
         refine.RefineSettings(start_k_s_count=1)
+
+
+def test_densify_neighbours_with_three_varying_objectives(rng):
+    # Outside truth: the brute-force distance matrix. With three varying objectives each
+    # design is joined to its two nearest designs of the same pair (normalized objectives),
+    # each neighbour pair once; `count` designs are spread evenly on every segment.
+    box = refine.Box(lo=(1e4, 10.0, 0.5), hi=(1e6, 100.0, 1.0), log=(True, True, False))
+    n = 40
+    F = np.column_stack([np.full(n, 1.0), rng.random((n, 3))])
+    C = np.repeat([0, 1], n // 2)
+    V = box.to_values_host(rng.random((n, 3)))
+    vary = np.array([1, 2, 3])
+    combo, y = refine._segments(box, vary, F, C, V, 2)
+    Z = F[:, 1:]
+    Z = (Z - Z.min(0)) / (Z.max(0) - Z.min(0))
+    want = set()
+    for c in (0, 1):
+        rows = np.flatnonzero(C == c)
+        d = np.linalg.norm(Z[rows][:, None] - Z[rows][None], axis=2)
+        np.fill_diagonal(d, np.inf)
+        for i in range(rows.size):
+            for j in np.argsort(d[i])[:2]:
+                want.add((min(rows[i], rows[j]), max(rows[i], rows[j])))
+    assert combo.size == 2 * len(want) and y.shape == (combo.size, 3)
+    # every interpolated point sits at 1/3 or 2/3 of one of the wanted segments
+    U = box.to_unit(V)
+    mids = {tuple(np.round((1 - t) * U[a] + t * U[b], 9)) for a, b in want for t in (1 / 3, 2 / 3)}
+    assert {tuple(np.round(p, 9)) for p in y} == mids

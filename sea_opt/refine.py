@@ -883,7 +883,8 @@ def verify_designs(s: sweep.Setup, vs, combo: np.ndarray, values: np.ndarray):
     return verify.VerifyResult(mode="refined", index=np.arange(n, dtype=np.int64), metrics=met,
                                margins=G, constraint_names=vs.constraint_names,
                                passed=np.all(G <= 0, axis=1), settings=vs,
-                               timings={"refine_verify_s": time.perf_counter() - t0})
+                               timings={"refine_verify_s": time.perf_counter() - t0},
+                               noise_keys=keys)
 
 
 def _rows(vr, rows: np.ndarray):
@@ -892,7 +893,8 @@ def _rows(vr, rows: np.ndarray):
 
     return replace(vr, index=np.arange(rows.size, dtype=np.int64),
                    metrics={k: np.asarray(v)[rows] for k, v in vr.metrics.items()},
-                   margins=vr.margins[rows], passed=vr.passed[rows])
+                   margins=vr.margins[rows], passed=vr.passed[rows],
+                   noise_keys=None if vr.noise_keys is None else vr.noise_keys[rows])
 
 
 @dataclass
@@ -921,8 +923,9 @@ class StudyRefinement:
 
     def summary_for(self, ideal, nadir, seed: int = 0) -> dict:
         """The summary plus the hypervolumes of the sweep's front and of the merged front,
-        both normalized by (ideal, nadir) (the sweep front's, in summary.json), reference
-        point 1.1, computed the same way (sea_opt.quality: exact for 3 and 4 objectives)."""
+        both normalized by (ideal, nadir) (the sweep's grid front's, recorded as
+        normalization_sweep_front), reference point 1.1, computed the same way
+        (sea_opt.quality: exact for 3 and 4 objectives)."""
         from . import quality
 
         out = dict(self.summary)
@@ -931,9 +934,13 @@ class StudyRefinement:
             merged = quality.normalized_hypervolume(self.front_f, ideal, nadir, seed)
             out["hypervolume_sweep_front"] = grid
             out["hypervolume_merged_front"] = merged
-            out["note"] = ("pareto.csv holds the merged front (column source); the plots, "
-                           "the chosen designs, front_size and hypervolume of summary.json "
-                           "are the sweep's grid front")
+            out["normalization_sweep_front"] = {"ideal": [float(x) for x in ideal],
+                                                "nadir": [float(x) for x in nadir]}
+            out["note"] = ("pareto.csv holds the merged front (column source); the chosen "
+                           "designs, the plots, and front_size, normalization and hypervolume "
+                           "of summary.json are the merged front's; the two hypervolumes here "
+                           "are both normalized by the sweep's grid front "
+                           "(normalization_sweep_front)")
         return out
 
     def line(self) -> str:

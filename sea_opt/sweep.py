@@ -664,11 +664,87 @@ def choose(front_f: np.ndarray, names: tuple[str, ...]) -> list[tuple[str, int]]
     return out
 
 
+@dataclass(frozen=True)
+class ChosenDesigns:
+    """The chosen designs of a front whose rows are grid designs, then (with [refine])
+    off-grid ones: one entry per label (knee, best per objective).
+
+    labels: the `choose` labels; row: row in the front; combo: (motor, transmission) pair
+    index; values (n × 3): k_s [N/m or N m/rad], then ω_c [rad/s] and ζ_c, or K_p and
+    K_d [s] (the study's gain mode); index: flat grid index, −1 for an off-grid design;
+    refined_row: row among the front's off-grid designs (sea_opt.refine.StudyRefinement's
+    combo, values, verified), −1 for a grid design; f: objectives, minimization form.
+    """
+
+    labels: tuple[str, ...]
+    row: np.ndarray
+    combo: np.ndarray
+    values: np.ndarray
+    index: np.ndarray
+    refined_row: np.ndarray
+    f: np.ndarray
+
+    @property
+    def on_grid(self) -> np.ndarray:
+        return self.index >= 0
+
+
+def grid_design_values(ds: space.DesignSpace, index: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """(pair index, values (n × 3): k_s, g1, g2 in SI) of flat grid indices."""
+    ic, ik, i1, i2 = ds.unravel(np.asarray(index, dtype=np.int64))
+    return (np.asarray(ic, dtype=np.int64),
+            np.stack([ds.k_s[ik], ds.g1[i1], ds.g2[i2]], axis=1).reshape(-1, 3))
+
+
+def chosen_designs(s: Setup, front_f: np.ndarray, grid_index: np.ndarray,
+                   refined_combo: np.ndarray | None = None,
+                   refined_values: np.ndarray | None = None) -> ChosenDesigns:
+    """`choose` on a front of grid rows (flat indices `grid_index`, first) and off-grid rows
+    (`refined_combo`, `refined_values`, after them), rows of `front_f` in that order; the
+    picks as (pair, values) for everything computed from them. O(front) (the choice itself
+    is a few passes over front_f)."""
+    n_grid = int(grid_index.size)
+    if refined_combo is None:
+        refined_combo = np.empty(0, dtype=np.int64)
+        refined_values = np.empty((0, 3))
+    if front_f.shape[0] != n_grid + refined_combo.size:
+        raise ValueError(f"front_f has {front_f.shape[0]} rows, expected {n_grid} grid + "
+                         f"{refined_combo.size} off-grid rows")
+    picks = choose(front_f, s.objectives)
+    rows = np.array([r for _, r in picks], dtype=np.int64)
+    on_grid = rows < n_grid
+    index = np.where(on_grid, grid_index[np.clip(rows, 0, max(n_grid - 1, 0))]
+                     if n_grid else -1, -1).astype(np.int64)
+    refined_row = np.where(on_grid, -1, rows - n_grid).astype(np.int64)
+    gc, gv = grid_design_values(s.space, index[on_grid])
+    combo = np.zeros(rows.size, dtype=np.int64)
+    values = np.zeros((rows.size, 3))
+    combo[on_grid], values[on_grid] = gc, gv
+    off = ~on_grid
+    combo[off] = np.asarray(refined_combo, dtype=np.int64)[refined_row[off]]
+    values[off] = np.asarray(refined_values, dtype=np.float64)[refined_row[off]]
+    return ChosenDesigns(labels=tuple(lab for lab, _ in picks), row=rows, combo=combo,
+                         values=values, index=index, refined_row=refined_row,
+                         f=front_f[rows].reshape(rows.size, front_f.shape[1]))
+
+
 def design_curves(s: Setup, index: np.ndarray, freq_hz: np.ndarray) -> dict[str, np.ndarray]:
-    """|G_cl(jω)|, |Z(jω)| and F_l,max(ω) of chosen designs on a frequency grid [Hz]."""
+    """|G_cl(jω)|, |Z(jω)| and F_l,max(ω) of grid designs (flat indices) on a frequency grid
+    [Hz]; see `design_curves_at`."""
+    combo, values = grid_design_values(s.space, index)
+    return design_curves_at(s, combo, values, freq_hz)
+
+
+def design_curves_at(s: Setup, combo: np.ndarray, values: np.ndarray,
+                     freq_hz: np.ndarray) -> dict[str, np.ndarray]:
+    """|G_cl(jω)| [-], |Z(jω)| [N/m or N m/rad] and F_l,max(ω) [N or N m] of designs given as
+    (pair index, values = (k_s, g1, g2), SI, the study's gain mode), grid or off-grid, on a
+    frequency grid [Hz] (rows: designs, columns: frequencies)."""
     ds = s.space
-    ic, ik, i1, i2 = ds.unravel(index)
     a = ds.combo_arrays
+    ic = np.asarray(combo, dtype=np.int64)
+    values = np.asarray(values, dtype=np.float64)
     w = jnp.asarray(freq_hz * TWO_PI)
 
     def one(m_m, b_m, F_sat, V_sat, k_s, g1, g2):
@@ -685,8 +761,8 @@ def design_curves(s: Setup, index: np.ndarray, freq_hz: np.ndarray) -> dict[str,
     f = jax.vmap(one)
     gcl, z, lfb = jax.device_get(f(jnp.asarray(a["m_m"][ic]), jnp.asarray(a["b_m"][ic]),
                                    jnp.asarray(a["F_sat"][ic]), jnp.asarray(a["V_sat"][ic]),
-                                   jnp.asarray(ds.k_s[ik]), jnp.asarray(ds.g1[i1]),
-                                   jnp.asarray(ds.g2[i2])))
+                                   jnp.asarray(values[:, 0]), jnp.asarray(values[:, 1]),
+                                   jnp.asarray(values[:, 2])))
     return {"freq_hz": freq_hz, "gcl": np.asarray(gcl), "impedance": np.asarray(z),
             "lfb_force": np.asarray(lfb)}
 
@@ -865,16 +941,32 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     t_post = time.perf_counter()  # post_s excludes the time-domain stage (timed above)
     intervals = ks_intervals(s)
     header, _ = design_rows(s, res.front_index[:0], vr)
-    picks = choose(res.front_f, s.objectives)
-    chosen_index = np.array([res.front_index[r] for _, r in picks], dtype=np.int64)
+    # The chosen designs come from the front pareto.csv holds: the grid front, or with
+    # [refine] the merged front (grid rows first, then refined rows).
+    if refined is None:
+        front_f = res.front_f
+        chosen = chosen_designs(s, front_f, res.front_index)
+    else:
+        front_f = refined.front_f
+        chosen = chosen_designs(s, front_f, refined.grid_index, refined.combo, refined.values)
+    chosen_index = chosen.index
     freq = np.geomspace(0.1, 1000.0, 400)
-    curves = design_curves(s, chosen_index, freq) if chosen_index.size else None
-    ideal = res.front_f.min(axis=0) if res.front_f.size else None
-    nadir = res.front_f.max(axis=0) if res.front_f.size else None
+    curves = design_curves_at(s, chosen.combo, chosen.values, freq) if chosen.row.size \
+        else None
+    ideal = front_f.min(axis=0) if front_f.size else None
+    nadir = front_f.max(axis=0) if front_f.size else None
     hv, hv_err = (0.0, 0.0)
-    if res.front_f.shape[0]:
-        hv, hv_err = pareto.hypervolume(pareto.normalize(res.front_f, ideal, nadir),
-                                        seed=s.config["study"]["seed"])
+    hv_method = "exact" if len(s.objectives) <= 3 else "Monte-Carlo (seeded)"
+    if front_f.shape[0]:
+        if refined is None:
+            hv, hv_err = pareto.hypervolume(pareto.normalize(front_f, ideal, nadir),
+                                            seed=s.config["study"]["seed"])
+        else:
+            hv, hv_err, hv_method = _merged_hypervolume(
+                pareto.normalize(front_f, ideal, nadir), s.config["study"]["seed"])
+    # The refinement block's two hypervolumes keep the sweep front's normalization.
+    grid_ideal = res.front_f.min(axis=0) if res.front_f.size else None
+    grid_nadir = res.front_f.max(axis=0) if res.front_f.size else None
     t_plots = time.perf_counter()
     rss_post = _rss()
     with atomic_directory(out_dir) as tmp:
@@ -896,22 +988,40 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         if o["plots"]:
             from .plots import study as plots_study
 
-            plots = plots_study.draw_all(tmp, s, res, intervals, picks, chosen_index, curves)
+            if refined is None:
+                plots = plots_study.draw_all(tmp, s, res, intervals, chosen, curves)
+            else:
+                plots = plots_study.draw_all(tmp, s, res, intervals, chosen, curves,
+                                             front_f=refined.grid_f, refined_f=refined.f)
             if vr is not None:
                 from . import verify
 
                 # The chosen designs, and the closed-form knee when the time domain rejected it.
-                shown = [(lab, int(i)) for (lab, _), i in zip(picks, chosen_index, strict=True)]
+                shown = _shown_designs(s, vr, chosen, refined)
                 cf_picks = choose(cf_front_f, s.objectives)
                 if cf_picks:
                     knee = int(cf_front[cf_picks[0][1]])
                     p = vr.lookup(np.array([knee]))[0]
                     if p >= 0 and not vr.passed[p] and knee not in chosen_index:
-                        shown.append(("closed-form knee", knee))
-                shown_index = np.array([i for _, i in shown], dtype=np.int64)
-                traj = verify.trajectories(s, vs, shown_index)
+                        kc, kv = grid_design_values(s.space, np.array([knee]))
+                        shown.append(_Shown("closed-form knee", knee, int(kc[0]), kv[0], knee,
+                                            _grid_check(vr, knee)))
+                shown_index = np.array([d.index for d in shown], dtype=np.int64)
+                traj = verify.design_trajectories(
+                    s, vs, np.array([d.combo for d in shown], dtype=np.int64),
+                    np.array([d.values for d in shown]).reshape(-1, 3),
+                    np.array([d.key for d in shown], dtype=np.uint32))
+                # With [refine], a chosen design may be off the grid: its verdict is the
+                # refined rollout's (same scenarios, its own noise key).
+                checks = note = None
+                if refined is not None:
+                    checks = [d.check for d in shown]
+                    rs = refined.summary
+                    note = (f"refined on the merged front: {rs['refined_on_closed_form_front']}\n"
+                            f"rolled out, {rs['refined_rejected_by_time_domain'] or 0} rejected")
                 plots += plots_study.draw_verify(tmp, s, vr, cf_front,
-                                                 [lab for lab, _ in shown], shown_index, traj)
+                                                 [d.label for d in shown], shown_index, traj,
+                                                 checks=checks, note=note)
         t_end = time.perf_counter()
         summary = {
             "study": s.config["study"]["name"],
@@ -922,22 +1032,22 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             "devices": res.devices, "resumed_from_candidate": res.resumed_from,
             "candidates": res.n, "valid": res.n_valid, "feasible": res.n_feasible,
             "violations": res.violations, "sole_violations": res.sole_violations,
-            "front_size": int(res.front_index.size),
+            "front_size": int(front_f.shape[0]),
             "objectives": {n: {"sense": OBJECTIVES[n][0], "unit": OBJECTIVES[n][1]}
                            for n in s.objectives},
             "normalization": None if ideal is None else {
                 "ideal": [float(x) for x in ideal], "nadir": [float(x) for x in nadir],
                 "note": "minimization form (maximized objectives negated); ideal and nadir "
-                        "are the front's extremes; reference point 1.1"},
+                        "are the front's extremes; reference point 1.1"
+                        + ("" if refined is None else
+                           "; the front is the merged front of pareto.csv (grid and refined "
+                           "rows)")},
             "hypervolume": hv, "hypervolume_std_error": hv_err,
-            "hypervolume_method": "exact" if len(s.objectives) <= 3 else "Monte-Carlo (seeded)",
-            "chosen": [{"label": lab, "index": int(i), "row": dict(zip(header, row, strict=True))}
-                       for (lab, _), i, row in zip(picks, chosen_index,
-                                                   design_rows(s, chosen_index, vr)[1],
-                                                   strict=True)],
+            "hypervolume_method": hv_method,
+            "chosen": _chosen_entries(s, chosen, header, vr, refined),
             "ks_intervals": _interval_summary(intervals),
             "plots": plots,
-            "refinement": refined.summary_for(ideal, nadir, s.config["study"]["seed"])
+            "refinement": refined.summary_for(grid_ideal, grid_nadir, s.config["study"]["seed"])
             if refined is not None else "not run: set [refine] enabled = true",
             "time_domain": verify_summary if verify_summary is not None else
             "not run: add a [verify] section to roll out the closed-form-feasible designs",
@@ -954,8 +1064,10 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     ck.path.unlink(missing_ok=True)
     lines = [
         f"{s.config['study']['name']}: {res.n} candidates, {res.n_valid} valid, "
-        f"{res.n_feasible} feasible; Pareto front {res.front_index.size} designs "
-        f"(hypervolume {hv:.4g})",
+        f"{res.n_feasible} feasible; Pareto front {front_f.shape[0]} designs "
+        + ("" if refined is None else
+           f"(merged: {refined.grid_index.size} grid + {refined.combo.size} refined) ")
+        + f"(hypervolume {hv:.4g})",
         "removed by (any violation): " + ", ".join(
             f"{k} {v}" for k, v in res.violations.items() if v),
         f"results and plots in {out_dir}/",
@@ -976,6 +1088,98 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         lines.insert(2, f"k_s intervals: {len(open_rows)} of {len(intervals.rows)} "
                         "(motor, transmission, omega_c, zeta_c) open (ks_intervals.csv)")
     return StudySummary(out_dir=out_dir, lines=lines)
+
+
+@dataclass(frozen=True)
+class _Shown:
+    """A design drawn in verify_responses.png: label, flat index (−1 off the grid), pair,
+    values (k_s, g1, g2; SI), noise key, and (identification, failing rollout margins)."""
+
+    label: str
+    index: int
+    combo: int
+    values: np.ndarray
+    key: int
+    check: tuple[str, list[str]]
+
+
+def _chosen_entries(s: Setup, chosen: ChosenDesigns, header: list[str], vr,
+                    refined) -> list[dict]:
+    """summary.json → chosen: label, flat index (None off the grid), the row in pareto.csv's
+    columns; with [refine] also `source` (grid or refined, as pareto.csv's last column)."""
+    grid_rows = iter(design_rows(s, chosen.index[chosen.on_grid], vr)[1])
+    if refined is None:
+        return [{"label": lab, "index": int(i), "row": dict(zip(header, next(grid_rows),
+                                                                strict=True))}
+                for lab, i in zip(chosen.labels, chosen.index, strict=True)]
+    from dataclasses import replace
+
+    from . import refine
+
+    sel = chosen.refined_row[~chosen.on_grid]
+    sub = replace(refined, combo=refined.combo[sel], values=refined.values[sel],
+                  f=refined.f[sel], verified=None if refined.verified is None
+                  else refine._rows(refined.verified, sel))
+    refined_rows = iter(refine.refined_rows(s, sub, vr))
+    out = []
+    for lab, i in zip(chosen.labels, chosen.index, strict=True):
+        source = "grid" if i >= 0 else "refined"
+        row = next(grid_rows) if i >= 0 else next(refined_rows)
+        out.append({"label": lab, "index": int(i) if i >= 0 else None, "source": source,
+                    "row": dict(zip([*header, "source"], [*row, source], strict=True))})
+    return out
+
+
+def _failing(names, margins) -> list[str]:
+    return [n.removeprefix("rollout_") for n, g in zip(names, margins, strict=True)
+            if not g <= 0]
+
+
+def _grid_check(vr, index: int) -> tuple[str, list[str]]:
+    p = int(vr.lookup(np.array([index], dtype=np.int64))[0])
+    if p < 0:
+        return f"index {index}", ["not verified"]
+    return f"index {index}", _failing(vr.constraint_names, vr.margins[p])
+
+
+def _shown_designs(s: Setup, vr, chosen: ChosenDesigns, refined) -> list[_Shown]:
+    """The chosen designs as drawn by the time-domain figures: a grid design with its flat
+    index as noise key and vr's verdict; an off-grid one with the key and verdict of its
+    refined rollout (sea_opt.refine.StudyRefinement.verified), so the drawn trajectory is the
+    one judged."""
+    out = []
+    for q, lab in enumerate(chosen.labels):
+        i = int(chosen.index[q])
+        if i >= 0:
+            key, check = i, _grid_check(vr, i)
+        else:
+            r = int(chosen.refined_row[q])
+            rv = refined.verified if refined is not None else None
+            if rv is None:  # not rolled out (cannot happen while [verify] is on): said so
+                key, check = 0, (f"refined, row {chosen.row[q] + 1} of pareto.csv",
+                                 ["not verified"])
+            else:
+                key = int(rv.noise_keys[r])
+                check = (f"refined, row {int(chosen.row[q]) + 1} of pareto.csv",
+                         _failing(rv.constraint_names, rv.margins[r]))
+        out.append(_Shown(lab, i, int(chosen.combo[q]), chosen.values[q], key, check))
+    return out
+
+
+def _merged_hypervolume(Z: np.ndarray, seed: int) -> tuple[float, float, str]:
+    """(hypervolume, standard error, method) of a normalized merged front, which can hold
+    10^4-10^5 rows: exact for up to 3 objectives (pareto.hypervolume, O(n log n)) and for 4
+    while sea_opt.quality.hypervolume_4d's exact slicing allows it; else pareto.hypervolume's
+    seeded Monte-Carlo estimate."""
+    from . import quality
+
+    if Z.shape[1] == 4:
+        try:
+            return quality.hypervolume_4d(Z), 0.0, "exact"
+        except ValueError:
+            pass
+    hv, err = pareto.hypervolume(Z, seed=seed)
+    return hv, err, "exact" if Z.shape[1] <= 3 else "Monte-Carlo (seeded)"
 
 
 def _rss() -> float:

@@ -357,6 +357,9 @@ class VerifyResult:
     passed: np.ndarray
     settings: VerifySettings
     timings: dict[str, float]
+    noise_keys: np.ndarray | None = None
+    """Sensor-noise key of each row (noise seeded by fold_in(seed, key)); None: the flat
+    grid indices `index` are the keys (grid designs). Off-grid designs carry theirs here."""
 
     def lookup(self, index: np.ndarray) -> np.ndarray:
         """Rows of `index` in this result (−1 where a design was not verified)."""
@@ -556,16 +559,39 @@ def verified_front(s, vr: VerifyResult) -> tuple[np.ndarray, np.ndarray]:
 
 
 def trajectories(s, vs: VerifySettings, index: np.ndarray) -> dict:
-    """Per-sample trajectories of a few designs for every scenario (numpy arrays, batch first),
-    plus the designs' F_sat and V_sat for drawing the saturation limit."""
+    """Per-sample trajectories of a few grid designs (flat indices, which are also their
+    noise keys) for every scenario; see `design_trajectories`."""
     if index.size == 0:
         return {}
-    roll, radius, cols, trajs = run_rollouts(s, vs, index, keep_trajectory=True)
+    ds = s.space
+    ic, ik, i1, i2 = ds.unravel(index)
+    values = np.stack([ds.k_s[ik], ds.g1[i1], ds.g2[i2]], axis=1)
+    keys = np.asarray(index, dtype=np.int64).astype(np.uint32)
+    return design_trajectories(s, vs, ic, values, keys)
+
+
+def design_trajectories(s, vs: VerifySettings, combo: np.ndarray, values: np.ndarray,
+                        keys: np.ndarray) -> dict:
+    """Per-sample trajectories of a few designs given as (pair index, values = (k_s [N/m or
+    N m/rad], g1, g2) in the study's gain mode, SI) for every scenario (numpy arrays, batch
+    first), plus the designs' F_sat and V_sat for drawing the saturation limit, the
+    sampled-loop spectral radius and (`rollout_metrics`) the rollout metrics of these runs.
+    Design i's sensor noise is seeded by fold_in(seed, keys[i]): pass the key its verdict
+    was computed with (`VerifyResult.noise_keys`, or the flat index of a grid design) so
+    that the trajectory drawn is the one judged."""
+    if np.asarray(combo).size == 0:
+        return {}
+    values = np.asarray(values, dtype=np.float64)
+    cols = plant_columns(s, np.asarray(combo, dtype=np.int64), values[:, 0], values[:, 1],
+                         values[:, 2])
+    roll, radius, trajs = rollout_columns(vs, cols, np.asarray(keys, dtype=np.uint32),
+                                          keep_trajectory=True)
     out = {name: {k: np.asarray(getattr(t, k)) for k in t.__dataclass_fields__}
            for name, t in trajs.items()}
     out["F_sat"] = cols["F_sat"]
     out["V_sat"] = cols["V_sat"]
     out["radius"] = radius
+    out["rollout_metrics"] = roll  # scenario → RolloutMetrics field → array, of these runs
     return out
 
 

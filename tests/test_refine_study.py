@@ -166,3 +166,191 @@ def test_verify_designs_matches_the_grid_path(tmp_path):
     for k in ("step_overshoot", "step_settling_time_s", "static_error", "sampled_radius"):
         np.testing.assert_allclose(vr.metrics[k], met[k], rtol=1e-6)
     np.testing.assert_array_equal(vr.passed, np.all(G <= 0, axis=1))
+
+
+# ---------------------------------------------------------------------------------------------
+# The chosen designs, summary.json and the plots come from the merged front
+
+VERIFY_FAST = ("[verify]\nsample_rate_hz = 1000\nstep_horizon_s = 0.05\nstiction_horizon_s = 0.05\n"
+               "sine_periods = 4\nimpedance_periods = 4\nquantization_N = 0.5\n"
+               "noise_std_N = 0.2\n")
+"""A short [verify] stage with sensor noise on (so that the noise key matters)."""
+
+CHOSEN = (BASE.replace("plots = false", "plots = true") + REFINE + "densify = 1\n"
+          + VERIFY_FAST)
+
+
+def objectives_of(header, rows):
+    """pareto.csv's objective columns in minimization form (large-force bandwidth negated)."""
+    col = {n: i for i, n in enumerate(header)}
+    return np.array([[float(r[col["actuator_mass_kg"]]), -float(r[col["lfb_hz"]]),
+                      float(r[col["impedance_max_N_per_m"]])] for r in rows])
+
+
+@pytest.fixture(scope="module")
+def chosen_run(tmp_path_factory):
+    d = tmp_path_factory.mktemp("refine-chosen")
+    p = d / "study.toml"
+    p.write_text(CHOSEN)
+    codes = [main(["run", str(p), "--out", str(d / name), "--quiet"]) for name in ("a", "b")]
+    assert codes == [0, 0]
+    summary = json.loads((d / "a" / "summary.json").read_text())
+    header, rows = read(d / "a" / "pareto.csv")
+    return p, d, summary, header, rows
+
+
+def test_chosen_knee_is_the_merged_fronts_knee(chosen_run):
+    _, _, summary, header, rows = chosen_run
+    F = objectives_of(header, rows)
+    assert summary["front_size"] == len(rows)
+    # Outside the code under test: normalize by the CSV's own extremes, nearest the origin.
+    lo, hi = F.min(axis=0), F.max(axis=0)
+    Z = (F - lo) / np.where(hi > lo, hi - lo, 1.0)
+    knee = int(np.argmin(np.sqrt((Z ** 2).sum(axis=1))))
+    chosen = {c["label"]: c for c in summary["chosen"]}
+    assert chosen["knee"]["row"] == dict(zip([*header], rows[knee], strict=True))
+    assert chosen["knee"]["source"] == rows[knee][-1]
+    # best per objective: a row holding the front's extreme value of that objective
+    for label, j in (("best actuator mass", 0), ("best large force bandwidth", 1),
+                     ("best impedance max", 2)):
+        if label in chosen:
+            r = chosen[label]["row"]
+            assert objectives_of(header, [[r[h] for h in header]])[0, j] == F[:, j].min()
+    # The normalization recorded is the merged front's: the CSV's extremes. The objectives
+    # are the kernel's values; lfb_hz is the same closed form divided by 2 pi on the host:
+    # equal to a few ulps (1e-12 relative).
+    np.testing.assert_allclose(summary["normalization"]["ideal"], lo, rtol=1e-12)
+    np.testing.assert_allclose(summary["normalization"]["nadir"], hi, rtol=1e-12)
+    # Hypervolume against pymoo's exact HV of the same normalized points, reference 1.1:
+    # exact both, up to summation order (1e-9 relative).
+    from pymoo.indicators.hv import HV
+
+    assert summary["hypervolume"] == pytest.approx(HV(ref_point=np.full(3, 1.1))(Z), rel=1e-9)
+    assert summary["hypervolume_method"] == "exact"
+    rf = summary["refinement"]
+    assert rf["front_size_merged"] == len(rows)
+    assert "normalization_sweep_front" in rf and "not merged" not in rf["note"].lower()
+
+
+def test_refined_chosen_row_reproduces_model(chosen_run):
+    p, _, summary, header, rows = chosen_run
+    refined = [c for c in summary["chosen"] if c["source"] == "refined"]
+    assert refined, "this study's merged front picks at least one refined design"
+    s = sweep.setup(load_config(p), p)
+    csv_rows = {tuple(r) for r in rows}
+    for c in summary["chosen"]:
+        row = c["row"]
+        assert tuple(row[h] for h in header) in csv_rows  # the entry is a pareto.csv row
+        if c["source"] == "grid":
+            assert isinstance(c["index"], int) and row["index"] == str(c["index"])
+            continue
+        assert c["index"] is None and row["index"] == "" and row["source"] == "refined"
+        k_s, wc_hz, z = (float(row[k]) for k in ("k_s_N_per_m", "omega_c_hz", "zeta_c"))
+        plant = Plant(m_m=float(row["m_m_kg"]), b_m=float(row["b_m_N_s_per_m"]), k_s=k_s,
+                      F_sat=float(row["F_sat_N"]), V_sat=float(row["V_sat_m_per_s"]))
+        m = model.metrics(plant, model.gains_for(plant, TWO_PI * wc_hz, z), s.req)
+        # same closed forms, same float64 inputs up to the CSV's round-trip repr: 1e-12
+        for key, value in (("lfb_hz", float(m.lfb) / TWO_PI),
+                           ("cl_bandwidth_hz", float(m.cl_bandwidth) / TWO_PI),
+                           ("impedance_max_N_per_m", float(m.impedance_max)),
+                           ("stiction_error_N", float(m.stiction_error))):
+            assert value == pytest.approx(float(row[key]), rel=1e-12), key
+        assert row["status"] == "ok" and row["rollout_verdict"] == "pass"
+
+
+def test_chosen_plots_exist_and_run_is_deterministic(chosen_run):
+    _, d, summary, _, _ = chosen_run
+    want = {"pareto.png", "ks_intervals.png", "bode.png", "lfb.png", "verify_responses.png"}
+    assert want <= set(summary["plots"])
+    names = sorted(f.name for f in (d / "a").iterdir())
+    assert names == sorted(f.name for f in (d / "b").iterdir())
+    for name in names:
+        a, b = (d / "a" / name).read_bytes(), (d / "b" / name).read_bytes()
+        if name == "summary.json":  # timings differ between runs; nothing else may
+            ja, jb = json.loads(a), json.loads(b)
+            for j in (ja, jb):
+                for block in (j, j["refinement"], j["time_domain"]):
+                    block.pop("timings")
+            assert ja == jb
+        else:
+            assert a == b, name
+        if name.endswith(".png"):
+            assert a[:8] == b"\x89PNG\r\n\x1a\n" and len(a) > 10_000
+
+
+def test_refined_chosen_trajectory_is_the_one_judged(tmp_path):
+    # The drawn rollout of an off-grid chosen design must use the noise key its verdict was
+    # computed with: the rollout metrics of the trajectory run equal the judged ones (same
+    # float32 computation in another batch size: 1e-6 relative), and another key (sensor
+    # noise on) gives another run.
+    p = write(tmp_path, CHOSEN)
+    s = sweep.setup(load_config(p), p)
+    res = sweep.run_sweep(s, collect_feasible=s.verify.max_candidates)
+    vr = verify.verify(s, s.verify, res.feasible_index, res.front_index)
+    front_index, front_f = verify.verified_front(s, vr)
+    rr = refine.for_study(s, front_index, front_f, vr)
+    assert rr.verified.noise_keys.size == rr.combo.size
+    assert np.all(rr.verified.noise_keys >= s.space.size)  # keys no grid design uses
+    chosen = sweep.chosen_designs(s, rr.front_f, rr.grid_index, rr.combo, rr.values)
+    shown = sweep._shown_designs(s, vr, chosen, rr)
+    off = [q for q, d in enumerate(shown) if d.index < 0]
+    assert off
+    keys = np.array([shown[q].key for q in off], dtype=np.uint32)
+    combo = np.array([shown[q].combo for q in off])
+    values = np.array([shown[q].values for q in off])
+    judged = chosen.refined_row[off]
+    traj = verify.design_trajectories(s, s.verify, combo, values, keys)
+    got = traj["rollout_metrics"]["stiction"]["max_error_N"]
+    np.testing.assert_allclose(got, rr.verified.metrics["static_error"][judged], rtol=1e-6)
+    other = verify.design_trajectories(s, s.verify, combo, values, keys + 1)
+    assert not np.allclose(other["rollout_metrics"]["stiction"]["max_error_N"], got,
+                           rtol=1e-6)
+    # and the grid entry point is the (pair, values) one at the grid's values and keys
+    gi = front_index[:2]
+    a = verify.trajectories(s, s.verify, gi)
+    c, v = sweep.grid_design_values(s.space, gi)
+    b = verify.design_trajectories(s, s.verify, c, v, gi.astype(np.uint32))
+    np.testing.assert_array_equal(a["step"]["F_l"], b["step"]["F_l"])
+
+
+def test_design_curves_grid_wrapper_matches_pair_values(study_run):
+    # design_curves(index) is design_curves_at(pair, values) at the grid's values, and both
+    # agree with python-control's frequency response of eq 5 (outside truth; same rational
+    # function evaluated two ways: 1e-9 relative).
+    import control
+
+    p, _, _ = study_run
+    s = sweep.setup(load_config(p), p)
+    index = np.array([3, 17, 40], dtype=np.int64)
+    freq = np.geomspace(0.1, 1000.0, 50)
+    a = sweep.design_curves(s, index, freq)
+    c, v = sweep.grid_design_values(s.space, index)
+    b = sweep.design_curves_at(s, c, v, freq)
+    for k in ("gcl", "impedance", "lfb_force"):
+        np.testing.assert_array_equal(a[k], b[k])
+    arr = s.space.combo_arrays
+    for q in range(index.size):
+        plant = Plant(m_m=arr["m_m"][c[q]], b_m=arr["b_m"][c[q]], k_s=v[q, 0],
+                      F_sat=arr["F_sat"][c[q]], V_sat=arr["V_sat"][c[q]])
+        g = model.gains_for(plant, v[q, 1], v[q, 2])
+        m_m, b_m, k_s = float(plant.m_m), float(plant.b_m), float(plant.k_s)
+        K_p, K_d = float(g.K_p), float(g.K_d)
+        # eq 3 with unity feed-forward: F_l/F_d = k_s(K_p+1 + K_d s)/(m s² + (b + k_s K_d)s
+        # + k_s(K_p+1))
+        tf = control.tf([k_s * K_d, k_s * (K_p + 1)], [m_m, b_m + k_s * K_d, k_s * (K_p + 1)])
+        mag = np.abs(tf(1j * TWO_PI * freq))
+        np.testing.assert_allclose(b["gcl"][q], mag, rtol=1e-9)
+
+
+def test_refine_off_chosen_are_grid_designs(tmp_path):
+    p = write(tmp_path, BASE)
+    assert main(["run", str(p), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    header, rows = read(tmp_path / "out" / "pareto.csv")
+    assert "source" not in header
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["front_size"] == len(rows)
+    by_index = {r[0]: r for r in rows}
+    for c in summary["chosen"]:
+        assert set(c) == {"label", "index", "row"}  # no `source` key without [refine]
+        assert isinstance(c["index"], int)
+        assert c["row"] == dict(zip(header, by_index[str(c["index"])], strict=True))

@@ -1,8 +1,9 @@
 """Figures of a design-sweep study. Everything drawn here was computed by sea_opt.sweep.
 
 - pareto.png: the objectives of a deterministic sample of all candidates (infeasible muted
-  grey, feasible light blue), the Pareto front (dark) and the chosen designs; a pairwise
-  matrix for 3-4 objectives.
+  grey, feasible light blue), the Pareto front (dark; with [refine] the merged front, its
+  grid rows dark and its refined rows orange) and the chosen designs; a pairwise matrix for
+  3-4 objectives.
 - ks_intervals.png: the paper's k_s interval per (motor, transmission) on a log axis, chosen
   designs marked, empty intervals labelled with what binds.
 - bode.png: |G_cl| and |Z| of the chosen designs.
@@ -38,10 +39,13 @@ def _natural(F: np.ndarray, names) -> np.ndarray:
 
 
 def pareto_figure(path: Path, names, sample_f, sample_ok, front_f, chosen, labels, rotary,
-                  title: str) -> None:
+                  title: str, refined_f=None) -> None:
+    """front_f: the front's grid designs; refined_f (with [refine]): its off-grid designs,
+    drawn in another colour (both minimization form, like sample_f and chosen)."""
     names = list(names)
     k = len(names)
     S, Fr, C = _natural(sample_f, names), _natural(front_f, names), _natural(chosen, names)
+    R = None if refined_f is None else _natural(refined_f, names)
     pairs = [(0, 1)] if k == 2 else [(i, j) for i in range(k) for j in range(i + 1, k)]
     ncol = min(3, len(pairs))
     nrow = int(np.ceil(len(pairs) / ncol))
@@ -52,7 +56,15 @@ def pareto_figure(path: Path, names, sample_f, sample_ok, front_f, chosen, label
                    label="infeasible (sample)", rasterized=True)
         ax.scatter(S[sample_ok, i], S[sample_ok, j], s=4, c="#9ecae1", lw=0,
                    label="feasible (sample)", rasterized=True)
-        ax.scatter(Fr[:, i], Fr[:, j], s=10, c="#08306b", lw=0, label="Pareto front")
+        if R is None:
+            ax.scatter(Fr[:, i], Fr[:, j], s=10, c="#08306b", lw=0, label="Pareto front")
+        else:
+            # Refined designs filled orange; grid designs as open navy circles over them, so
+            # both stay visible where they interleave.
+            ax.scatter(R[:, i], R[:, j], s=8, c="#f16913", lw=0, rasterized=True,
+                       label=f"merged front: refined designs ({R.shape[0]})")
+            ax.scatter(Fr[:, i], Fr[:, j], s=26, facecolors="none", edgecolors="#08306b",
+                       lw=1.0, label=f"merged front: grid designs ({Fr.shape[0]})")
         for q, lab in enumerate(labels):
             ax.scatter(C[q, i], C[q, j], s=90, marker="*", c=COLORS[q % len(COLORS)],
                        edgecolors="k", lw=0.6, label=lab, zorder=5)
@@ -158,16 +170,24 @@ def lfb_figure(path: Path, freq_hz, force, labels, f_req: float, f_o: float, rot
     plt.close(fig)
 
 
-def draw_all(out: Path, s, res, intervals, picks, chosen_index, curves) -> list[str]:
-    """Every figure of a finished sweep into `out`; returns the file names."""
+def draw_all(out: Path, s, res, intervals, chosen, curves, front_f=None,
+             refined_f=None) -> list[str]:
+    """Every figure of a finished sweep into `out`; returns the file names. `chosen`: a
+    sea_opt.sweep.ChosenDesigns; `front_f`: the front's grid designs (default: the sweep's
+    front); `refined_f`: with [refine], the merged front's refined designs."""
     files = []
-    labels = [lab for lab, _ in picks]
+    labels = list(chosen.labels)
     name = s.config["study"]["name"]
-    chosen_f = res.front_f[[r for _, r in picks]] if picks else np.empty((0, len(s.objectives)))
+    front_f = res.front_f if front_f is None else front_f
+    if refined_f is None:
+        size = f"front {res.front_index.size}"
+    else:
+        size = (f"merged front {front_f.shape[0] + refined_f.shape[0]} "
+                f"({front_f.shape[0]} grid + {refined_f.shape[0]} refined)")
     pareto_figure(out / "pareto.png", s.objectives, res.sample_f, res.sample_feasible,
-                  res.front_f, chosen_f, labels, s.rotary,
-                  f"{name}: {res.n} candidates, {res.n_feasible} feasible, "
-                  f"front {res.front_index.size}")
+                  front_f, chosen.f, labels, s.rotary,
+                  f"{name}: {res.n} candidates, {res.n_feasible} feasible, {size}",
+                  refined_f=refined_f)
     files.append("pareto.png")
     if intervals is not None:
         every = _bars(intervals.rows, s)
@@ -175,14 +195,13 @@ def draw_all(out: Path, s, res, intervals, picks, chosen_index, curves) -> list[
         n_empty = len(every) - len(rows)
         ds = s.space
         marks = []
-        if chosen_index.size:
-            ic, ik, _, _ = ds.unravel(chosen_index)
+        if chosen.row.size:
             keys = [r["key"] for r in rows]
             for q, lab in enumerate(labels):
-                combo = ds.combos[ic[q]]
+                combo = ds.combos[int(chosen.combo[q])]
                 key = (combo.motor, combo.transmission)
-                if key in keys:
-                    marks.append((keys.index(key), float(ds.k_s[ik[q]]), lab))
+                if key in keys:  # an off-grid (refined) k_s is marked where it is
+                    marks.append((keys.index(key), float(chosen.values[q, 0]), lab))
         intervals_figure(out / "ks_intervals.png", rows, (float(ds.k_s[0]), float(ds.k_s[-1])),
                          marks, s.rotary, f"{name}: open k_s intervals per motor and "
                          "transmission (widest over the gain targets)",
@@ -335,9 +354,12 @@ def agreement_figure(path: Path, lfb_cf, lfb_roll, limited, err_cf, err_roll, pa
 
 
 def draw_verify(out: Path, s, vr, cf_front: np.ndarray, labels, chosen_index: np.ndarray,
-                traj: dict) -> list[str]:
+                traj: dict, checks=None, note: str | None = None) -> list[str]:
     """The time-domain figures of a study (verify_responses.png, verify_vs_closed_form.png):
-    `labels` and `chosen_index` name the designs whose trajectories `traj` holds."""
+    `labels` and `chosen_index` name the designs whose trajectories `traj` holds. `checks`:
+    per design (identification, failing rollout margins), for designs off the grid (with
+    [refine]); None: the grid designs `chosen_index`, looked up in vr. `note`: a line added
+    under the counts (the refined designs' rollouts)."""
     files = []
     vs = vr.settings
     name = s.config["study"]["name"]
@@ -345,18 +367,24 @@ def draw_verify(out: Path, s, vr, cf_front: np.ndarray, labels, chosen_index: np
     head = (f"{ctl.sample_rate_hz:g} Hz, delay {ctl.delay_samples}, stiction "
             f"{float(vs.friction.stiction_N):g}, quantization {vs.sensor.quantization_N:g}, "
             f"noise {vs.sensor.noise_std_N:g}")
-    if chosen_index.size and traj:
-        pos = vr.lookup(chosen_index)
-        verdicts = ["pass" if p >= 0 and vr.passed[p] else "fail" for p in pos]
+    if len(labels) and traj:
+        if checks is None:
+            pos = vr.lookup(chosen_index)
+            verdicts = ["pass" if p >= 0 and vr.passed[p] else "fail" for p in pos]
+            checks = [(f"index {int(i)}",
+                       [n.removeprefix("rollout_") for n, g in
+                        zip(vr.constraint_names, vr.margins[p], strict=True) if not g <= 0])
+                      for p, i in zip(pos, chosen_index, strict=True)]
+        else:
+            verdicts = ["pass" if not failed else "fail" for _, failed in checks]
         lines = []
-        for lab, p, i in zip(labels, pos, chosen_index, strict=True):
-            failed = [n.removeprefix("rollout_") for n, g in
-                      zip(vr.constraint_names, vr.margins[p], strict=True) if not g <= 0]
-            lines.append(f"{lab} (index {int(i)}): "
+        for lab, (ident, failed) in zip(labels, checks, strict=True):
+            lines.append(f"{lab} ({ident}): "
                          + ("pass" if not failed else "FAIL\n    " + ", ".join(failed)))
         text = ("time-domain verdicts\n" + "\n".join(lines)
                 + f"\n\nverified {vr.index.size} designs ({vr.mode}),\n"
-                f"rejected {int((~vr.passed).sum())}\n\n" + head.replace(", ", "\n"))
+                f"rejected {int((~vr.passed).sum())}\n" + (f"{note}\n" if note else "")
+                + "\n" + head.replace(", ", "\n"))
         info = {"step_amplitude": vs.step.amplitude_N, "sine_amplitude": vs.sine.amplitude_N,
                 "sine_frequency_hz": vs.sine.frequency_hz,
                 "impedance_frequency_hz": vs.impedance.frequency_hz,

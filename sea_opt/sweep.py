@@ -714,8 +714,8 @@ def chosen_designs(s: Setup, front_f: np.ndarray, grid_index: np.ndarray,
     picks = choose(front_f, s.objectives)
     rows = np.array([r for _, r in picks], dtype=np.int64)
     on_grid = rows < n_grid
-    index = np.where(on_grid, grid_index[np.clip(rows, 0, max(n_grid - 1, 0))]
-                     if n_grid else -1, -1).astype(np.int64)
+    index = np.full(rows.size, -1, dtype=np.int64)
+    index[on_grid] = np.asarray(grid_index, dtype=np.int64)[rows[on_grid]]
     refined_row = np.where(on_grid, -1, rows - n_grid).astype(np.int64)
     gc, gv = grid_design_values(s.space, index[on_grid])
     combo = np.zeros(rows.size, dtype=np.int64)

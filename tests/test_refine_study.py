@@ -354,3 +354,30 @@ def test_refine_off_chosen_are_grid_designs(tmp_path):
         assert set(c) == {"label", "index", "row"}  # no `source` key without [refine]
         assert isinstance(c["index"], int)
         assert c["row"] == dict(zip(header, by_index[str(c["index"])], strict=True))
+
+
+def test_chosen_from_merged_front_with_a_gain_grid(tmp_path):
+    # K_p / K_d on a grid: the refined values are (k_s, K_p, K_d); a refined chosen design's
+    # summary row reproduces its metrics through sea_opt.model with those gains (1e-12: the
+    # same closed forms on the CSV's round-trip floats).
+    text = BASE.replace("omega_c_hz = [20, 35]\nzeta_c = [0.7, 1.0]",
+                        'mode = "grid"\nK_p = [2, 10, 30]\nK_d_s = [0.0005, 0.002]') + REFINE
+    p = write(tmp_path, text)
+    assert main(["run", str(p), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    header, rows = read(tmp_path / "out" / "pareto.csv")
+    assert summary["front_size"] == len(rows)
+    s = sweep.setup(load_config(p), p)
+    sources = {c["source"] for c in summary["chosen"]}
+    assert "refined" in sources
+    for c in summary["chosen"]:
+        row = c["row"]
+        assert [row[h] for h in header] in rows
+        plant = Plant(m_m=float(row["m_m_kg"]), b_m=float(row["b_m_N_s_per_m"]),
+                      k_s=float(row["k_s_N_per_m"]), F_sat=float(row["F_sat_N"]),
+                      V_sat=float(row["V_sat_m_per_s"]))
+        gains = model.Gains(K_p=float(row["K_p_grid"]), K_d=float(row["K_d_s_grid"]))
+        m = model.metrics(plant, gains, s.req)
+        assert float(m.lfb) / TWO_PI == pytest.approx(float(row["lfb_hz"]), rel=1e-12)
+        assert float(m.impedance_max) == pytest.approx(float(row["impedance_max_N_per_m"]),
+                                                       rel=1e-12)

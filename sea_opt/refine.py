@@ -1005,9 +1005,10 @@ class StudyRefinement:
     def line(self) -> str:
         s = self.summary
         t = s["timings"]["refine_total_s"]
-        return (f"refinement: {s['evaluations']} evaluations in {t:.2f} s, "
-                f"{s['front_refined_rows']} refined + {s['front_grid_rows']} grid designs on "
-                f"the merged front (pareto.csv)")
+        out = (f"refinement: {s['evaluations']} evaluations in {t:.2f} s, "
+               f"{s['front_refined_rows']} refined + {s['front_grid_rows']} grid designs on "
+               f"the merged front (pareto.csv)")
+        return out + (f"\nnote: {s['hint']}" if s.get("hint") else "")
 
 
 def _merge(grid_f: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -1048,10 +1049,23 @@ def for_study(s: sweep.Setup, front_index: np.ndarray, front_f: np.ndarray,
     on_closed_form_front = int(combo.size)
     verified = None
     rejected = 0
+    rejected_by: dict[str, int] = {}
+    hint = None
     if vr is not None and s.verify is not None and combo.size:
         verified = verify_designs(s, s.verify, combo, values)
         passed = verified.passed
         rejected = int((~passed).sum())
+        G = verified.margins
+        rejected_by = {n: int(np.sum(~passed & (G[:, j] > 0)))
+                       for j, n in enumerate(verified.constraint_names)}
+        rejected_by = {n: c for n, c in rejected_by.items() if c}
+        if (s.controller is None and rejected == combo.size
+                and rejected_by.get("rollout_sampled_stability", 0) > rejected // 2):
+            hint = ("every refined design failed the time domain, most of them for sampled-loop "
+                    "stability, which the closed-form stage does not apply without "
+                    "[controller]: set [controller] sample_rate_hz (and delay_samples, "
+                    "derivative_cutoff_hz) as in [verify] so that the sweep and the refinement "
+                    "apply it")
         if rejected:
             combo, values, f = combo[passed], values[passed], f[passed]
             g_keep, r_keep = _merge(front_f, f)
@@ -1070,10 +1084,12 @@ def for_study(s: sweep.Setup, front_index: np.ndarray, front_f: np.ndarray,
         "dropped_on_recheck": dropped_on_recheck,
         "refined_on_closed_form_front": on_closed_form_front,
         "refined_rejected_by_time_domain": rejected if verified is not None else None,
+        "refined_rejected_by_reason": rejected_by if verified is not None else None,
         "front_size_grid": int(front_index.size),
         "front_size_merged": int(g_keep.sum() + combo.size),
         "front_grid_rows": int(g_keep.sum()),
         "front_refined_rows": int(combo.size),
+        "hint": hint,
         "timings": {**{k: float(v) for k, v in r.seconds.items()},
                     **(verified.timings if verified is not None else {}),
                     "refine_total_s": time.perf_counter() - t0},

@@ -341,12 +341,37 @@ def _expm(a: Array) -> Array:
     e = eye
     for k in range(18, 0, -1):
         e = eye + _matmul(scaled, e) / k
-    s = s.astype(jnp.int32)
+    return _squarings(e, s.astype(jnp.int32))
+
+
+@jax.custom_jvp
+def _squarings(e: Array, s: Array) -> Array:
+    """e^(2^s): s squarings of e, stopping at s (a while loop: forward cost follows s)."""
     _, e = jax.lax.while_loop(lambda c: c[0] < s, lambda c: (c[0] + 1, _matmul(c[1], c[1])),
                               (jnp.zeros((), jnp.int32), e))
     return e
 
 
+def _squarings_fixed(e: Array, s: Array) -> Array:
+    """The same products as `_squarings`, in a loop of fixed length _MAX_SQUARINGS (a product
+    only while the count is below s): differentiable in both modes."""
+    return jax.lax.fori_loop(0, _MAX_SQUARINGS,
+                             lambda i, x: jnp.where(i < s, _matmul(x, x), x), e)
+
+
+@_squarings.defjvp
+def _squarings_jvp(primals, tangents):
+    # Reverse mode cannot go through a while loop whose trip count is traced; the tangent
+    # goes through the fixed-length loop instead (same products, so the same derivative), and
+    # the primal keeps the early-stopping loop. Only differentiated callers (refinement with a
+    # sampled-loop constraint) pay for the fixed loop.
+    e, s = primals
+    t, _ = tangents
+    _, t_out = jax.jvp(lambda x: _squarings_fixed(x, s), (e,), (t,))
+    return _squarings(e, s), t_out
+
+
+@partial(jax.custom_jvp, nondiff_argnums=(1,))
 def spectral_radius(mat: Array, squarings: int = 48) -> Array:
     """Largest |eigenvalue| of a small matrix by normalized repeated squaring (Gelfand's formula).
 
@@ -354,6 +379,12 @@ def spectral_radius(mat: Array, squarings: int = 48) -> Array:
     log ρ(M) = log s_0 + Σ_k 2^{-k} log s_k + 2^{-K} log ρ(A_K), and the last term is below
     log(n)/2^K ≈ 1e-14 for K = 48. Matrix products only: no LAPACK eigen-solver (which is CPU-only
     in JAX), so it vmaps and runs on any device.
+
+    Derivative: not that of the truncated sum (with a complex dominant pair, A_k rotates by
+    2^k times the pair's angle and the terms' derivatives do not decay), but the exact one of
+    a simple dominant eigenvalue λ with right and left eigenvectors v, w (w^H v = 1):
+    d|λ| = Re(conj(λ)/|λ| · w^H dM v), from an eigen-decomposition on the host
+    (`_radius_sensitivity`); only differentiated callers pay for it.
     """
     tiny = jnp.finfo(mat.dtype).tiny
     s0 = jnp.max(jnp.abs(mat))
@@ -371,6 +402,30 @@ def spectral_radius(mat: Array, squarings: int = 48) -> Array:
     _, log_r, alive = jax.lax.fori_loop(0, squarings, body,
                                         (a, log_r, jnp.asarray(True)))
     return jnp.where(alive & (s0 > tiny), jnp.exp(log_r), 0.0)
+
+
+def _radius_sensitivity_host(m: np.ndarray) -> np.ndarray:
+    """∂|λ_max|/∂M (real, same shape as m, any leading batch axes) from numpy's eig."""
+    m = np.asarray(m)
+    lam, vec = np.linalg.eig(m)
+    top = np.argmax(np.abs(lam), axis=-1)[..., None]
+    lam_top = np.take_along_axis(lam, top, axis=-1)[..., 0]
+    v = np.take_along_axis(vec, top[..., None, :], axis=-1)[..., 0]      # right eigenvector
+    left = np.linalg.inv(vec)                                             # rows: w^H, w^H v = 1
+    w_h = np.take_along_axis(left, top[..., None], axis=-2)[..., 0, :]
+    mod = np.abs(lam_top)
+    phase = np.where(mod > 0, np.conj(lam_top) / np.where(mod > 0, mod, 1.0), 0.0)
+    sens = np.real(phase[..., None, None] * w_h[..., :, None] * v[..., None, :])
+    return np.where(np.isfinite(sens), sens, 0.0).astype(m.dtype)
+
+
+@spectral_radius.defjvp
+def _spectral_radius_jvp(squarings, primals, tangents):
+    (mat,), (dmat,) = primals, tangents
+    sens = jax.pure_callback(_radius_sensitivity_host,
+                             jax.ShapeDtypeStruct(mat.shape, mat.dtype),
+                             jax.lax.stop_gradient(mat), vmap_method="expand_dims")
+    return spectral_radius(mat, squarings), jnp.sum(sens * dmat)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -348,3 +348,49 @@ def test_densify_neighbours_with_three_varying_objectives(rng):
     U = box.to_unit(V)
     mids = {tuple(np.round((1 - t) * U[a] + t * U[b], 9)) for a, b in want for t in (1 / 3, 2 / 3)}
     assert {tuple(np.round(p, 9)) for p in y} == mids
+
+
+CONTROLLER_TEXT = TEXT + """
+[controller]
+sample_rate_hz = 1000
+delay_samples = 1
+derivative_cutoff_hz = 200
+"""
+
+
+def test_sampled_loop_margin_gradient_and_refinement(tmp_path):
+    # With [controller], the sampled-loop margin (spectral radius − 1) is a constraint of the
+    # refinement: its gradient must exist (the matrix exponential's squaring loop stops early,
+    # which reverse mode cannot differentiate) and be the true one (the repeated-squaring sum
+    # is not, with a complex dominant pair). Outside truth: central differences of the
+    # forward value, h = 1e-6 in the unit box: truncation O(h²) and rounding O(1e-16/h)
+    # bound the difference by ~1e-9 against gradients of order 0.01-1; 1e-6 leaves margin.
+    p = tmp_path / "ctl.toml"
+    p.write_text(CONTROLLER_TEXT)
+    s = sweep.setup(load_config(p), p)
+    assert s.constraint_names[-1] == "sampled_loop_stability"
+    ds = s.space
+    box = refine.Box.of(ds)
+    arrays = space.device_arrays(ds)
+
+    def margin(y, ic):
+        g, _, _ = refine.design_one(ic, box.to_values(y), arrays, len(ds.combos), True, s.req,
+                                    s.lim, s.sensor_resolution, s.objectives, s.controller)
+        return g[-1]
+
+    Y = jnp.asarray([[0.4, 0.3, 0.2], [0.6, 0.9, 0.7], [0.8, 0.5, 0.5]])
+    C = jnp.asarray([0, 1, 0])
+    rev = np.asarray(jax.vmap(jax.grad(margin))(Y, C))
+    fwd = np.asarray(jax.vmap(jax.jacfwd(margin))(Y, C))
+    eps = 1e-6
+    for i in range(Y.shape[0]):
+        fd = np.array([(float(margin(Y[i] + eps * e, C[i])) - float(margin(Y[i] - eps * e, C[i])))
+                       / (2 * eps) for e in np.eye(3)])
+        np.testing.assert_allclose(rev[i], fd, rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(fwd[i], fd, rtol=1e-6, atol=1e-9)
+    r = refine.refine(s, refine.RefineSettings(scalarizations=4, focus_scalarizations=4))
+    F, Cr, V = r.archive()
+    assert F.shape[0] > 0
+    # every kept design is sampled-stable by the separately compiled kernel
+    g, status, _, ok = refine.evaluate_designs(s, Cr, V)
+    assert np.all(ok) and np.all(g[:, -1] <= 0)

@@ -176,8 +176,8 @@ VERIFY_FAST = ("[verify]\nsample_rate_hz = 1000\nstep_horizon_s = 0.05\nstiction
                "noise_std_N = 0.2\n")
 """A short [verify] stage with sensor noise on (so that the noise key matters)."""
 
-CHOSEN = (BASE.replace("plots = false", "plots = true") + REFINE + "densify = 1\n"
-          + VERIFY_FAST)
+CHOSEN = (BASE.replace("plots = false", "plots = true")
+          + REFINE.replace("densify = 4", "densify = 1") + VERIFY_FAST)
 
 
 def objectives_of(header, rows):

@@ -146,15 +146,23 @@ class Archive:
 
 
 def nsga2(s: sweep.Setup, evaluations: int, pop: int, seed: int, checkpoints: int = 96,
-          extra_marks: tuple[int, ...] = ()):
+          extra_marks: tuple[int, ...] = (), screened: bool = False):
+    """NSGA-II on the same kernel. screened: search only the pairs `refine.screen_pairs`
+    keeps, its evaluations (one per pair) charged first: checkpoint counts include them, and
+    the screen's wall-clock is part of the times."""
     from pymoo.algorithms.moo.nsga2 import NSGA2
     from pymoo.core.callback import Callback
     from pymoo.core.problem import Problem
     from pymoo.optimize import minimize
 
+    t_screen = time.perf_counter()
     ds = s.space
     box = refine.Box.of(ds)
     nc = len(ds.combos)
+    pairs, spent = refine.screen_pairs(s) if screened \
+        else (np.arange(nc, dtype=np.int64), 0)
+    screen_seconds = time.perf_counter() - t_screen if screened else 0.0
+    npairs = max(int(pairs.size), 1)
     kernel = refine._exact_kernel(nc, ds.gain_mode == "targets", s.objectives, s.controller)
     arrays = space.device_arrays(ds)
     archive = Archive(len(s.objectives))
@@ -162,7 +170,7 @@ def nsga2(s: sweep.Setup, evaluations: int, pop: int, seed: int, checkpoints: in
     n_g = len(s.constraint_names)
 
     def exact(X: np.ndarray):
-        ic = np.minimum(np.floor(X[:, 0]).astype(np.int64), nc - 1)
+        ic = pairs[np.minimum(np.floor(X[:, 0]).astype(np.int64), npairs - 1)]
         values = box.to_values(jnp.asarray(X[:, 1:]))
         return jax.device_get(kernel(jnp.asarray(ic), values, arrays, s.req, s.lim,
                                      s.sensor_resolution))
@@ -170,7 +178,7 @@ def nsga2(s: sweep.Setup, evaluations: int, pop: int, seed: int, checkpoints: in
     class SeaProblem(Problem):
         def __init__(self):
             super().__init__(n_var=4, n_obj=k_obj, n_ieq_constr=n_g,
-                             xl=np.zeros(4), xu=np.array([nc - 1e-9, 1.0, 1.0, 1.0]))
+                             xl=np.zeros(4), xu=np.array([npairs - 1e-9, 1.0, 1.0, 1.0]))
 
         def _evaluate(self, X, out, *args, **kwargs):
             g, status, f, feas = (np.asarray(v) for v in exact(X))
@@ -190,18 +198,19 @@ def nsga2(s: sweep.Setup, evaluations: int, pop: int, seed: int, checkpoints: in
     class Record(Callback):
         def notify(self, algorithm):
             ta = time.perf_counter()
-            n = algorithm.evaluator.n_eval
+            n = algorithm.evaluator.n_eval + spent
             hit = False
             while marks and n >= marks[0]:
                 marks.pop(0)
                 hit = True
             if hit:
-                curve.append((n, archive.front.copy(), ta - t0 - recording[0]))
+                curve.append((n, archive.front.copy(),
+                              ta - t0 - recording[0] + screen_seconds))
             recording[0] += time.perf_counter() - ta
 
-    minimize(SeaProblem(), NSGA2(pop_size=pop), ("n_eval", evaluations), seed=seed,
-             callback=Record(), verbose=False)
-    seconds = time.perf_counter() - t0 - recording[0]
+    minimize(SeaProblem(), NSGA2(pop_size=pop), ("n_eval", max(evaluations - spent, pop)),
+             seed=seed, callback=Record(), verbose=False)
+    seconds = time.perf_counter() - t0 - recording[0] + screen_seconds
     curve.append((evaluations, archive.front.copy(), seconds))
     return archive.front, curve, seconds
 
@@ -254,7 +263,8 @@ def cold_seconds(path: Path, settings: refine.RefineSettings, cache_dir: str | N
     return float(out.stdout.strip().splitlines()[-1])
 
 
-def nsga2_cold_seconds(path: Path, evaluations: int, pop: int, seed: int) -> float:
+def nsga2_cold_seconds(path: Path, evaluations: int, pop: int, seed: int,
+                       screened: bool = False) -> float:
     """NSGA-II's own wall-clock for `evaluations` as the first work of a fresh process: its
     kernel's compilation included (imports and setup excluded), checkpoint bookkeeping
     excluded as in the warm run; no persistent compilation cache."""
@@ -270,10 +280,10 @@ def nsga2_cold_seconds(path: Path, evaluations: int, pop: int, seed: int) -> flo
         "p = Path(sys.argv[1])\n"
         "s = sweep.setup(study.load_config(p), p)\n"
         "_, _, sec = br.nsga2(s, int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), "
-        "checkpoints=1)\n"
+        "checkpoints=1, screened=sys.argv[6] == '1')\n"
         "print(sec)\n")
     out = subprocess.run([sys.executable, "-c", code, str(path), str(evaluations), str(pop),
-                          str(seed), str(ROOT / "benchmarks")],
+                          str(seed), str(ROOT / "benchmarks"), "1" if screened else "0"],
                          check=True, capture_output=True, text=True, cwd=ROOT)
     return float(out.stdout.strip().splitlines()[-1])
 
@@ -348,15 +358,20 @@ def race(path: Path, factor: int, pop: int, seed: int, nsga_cap: int | None,
     budget = final["evaluations"] if nsga_cap is None else min(final["evaluations"], nsga_cap)
     _progress(f"{name}: effort curve done")
     nsga2(s, 2 * pop, pop, seed)
-    F_n, n_curve, n_seconds = nsga2(s, budget, pop, seed, checkpoints=checkpoints,
-                                    extra_marks=tuple(lv["evaluations"] for lv in levels))
-    _progress(f"{name}: NSGA-II done")
-    nsga = {"evaluations": budget, "population": pop, "seed": seed, "seconds": n_seconds,
-            "capped": budget < final["evaluations"], **q(F_n)}
-    n_hv = [(n, quality.normalized_hypervolume(F, ideal, nadir) / hv_ref, sec)
-            for n, F, sec in n_curve]
+    marks = tuple(lv["evaluations"] for lv in levels)
+    peers = {}
+    for key, screened in (("nsga2", False), ("nsga2_screened", True)):
+        F_n, n_curve, n_seconds = nsga2(s, budget, pop, seed, checkpoints=checkpoints,
+                                        extra_marks=marks, screened=screened)
+        n_hv = [(n, quality.normalized_hypervolume(F, ideal, nadir) / hv_ref, sec)
+                for n, F, sec in n_curve]
+        peers[key] = {"summary": {"evaluations": budget, "population": pop, "seed": seed,
+                                  "seconds": n_seconds, "screened_pairs": screened,
+                                  "capped": budget < final["evaluations"], **q(F_n)},
+                      "hv": n_hv}
+        _progress(f"{name}: {key} done")
 
-    def first(level):
+    def first(n_hv, level):
         for i, (n, h, sec) in enumerate(n_hv):
             if h >= level:
                 prev = n_hv[i - 1] if i else (0, 0.0, 0.0)
@@ -365,35 +380,48 @@ def race(path: Path, factor: int, pop: int, seed: int, nsga_cap: int | None,
                                                 prev[1], "seconds": prev[2]}}
         return None
 
-    at_equal = []
-    for lv in levels:
-        hit = [(n, h, sec) for n, h, sec in n_hv if n >= lv["evaluations"]]
-        if hit:
-            n, h, sec = hit[0]
-            at_equal.append({"refined_evaluations": lv["evaluations"],
-                             "refined_hypervolume_fraction": lv["hypervolume_fraction"],
-                             "refined_seconds_warm": lv["seconds_warm"],
-                             "nsga2_evaluations": n, "nsga2_hypervolume_fraction": h,
-                             "nsga2_seconds": sec,
-                             "refined_minus_nsga2_pct_points": 100 * (lv["hypervolume_fraction"]
-                                                                      - h)})
-    n99 = first(0.995)
-    if n99 is not None:
-        n99["seconds_cold"] = nsga2_cold_seconds(path, n99["evaluations"], pop, seed)
+    def at_equal(n_hv):
+        out = []
+        for lv in levels:
+            hit = [(n, h, sec) for n, h, sec in n_hv if n >= lv["evaluations"]]
+            if hit:
+                n, h, sec = hit[0]
+                out.append({"refined_evaluations": lv["evaluations"],
+                            "refined_hypervolume_fraction": lv["hypervolume_fraction"],
+                            "refined_seconds_warm": lv["seconds_warm"],
+                            "nsga2_evaluations": n, "nsga2_hypervolume_fraction": h,
+                            "nsga2_seconds": sec,
+                            "refined_minus_nsga2_pct_points": 100 * (lv["hypervolume_fraction"]
+                                                                     - h)})
+        return out
+
     ratios = {"final_refined_evaluations_over_reference": final["evaluations"]
               / meta["evaluations"],
               "reference_sweep_seconds_over_refined_final": meta["sweep_seconds"]
               / final["seconds_warm"]}
-    if smallest is not None and n99 is not None:
-        warm = smallest["seconds_warm"]
-        ratios["time_to_99.5pct_nsga2_over_refined_warm"] = n99["seconds"] / warm
-        ratios["time_to_99.5pct_nsga2_previous_checkpoint_over_refined_warm"] = \
-            n99["previous_checkpoint"]["seconds"] / warm
-        ratios["time_to_99.5pct_nsga2_over_refined_cold"] = n99["seconds"] / cold["fresh_process_s"]
-        ratios["time_to_99.5pct_nsga2_over_refined_cold_persistent_cache"] = \
-            n99["seconds"] / cold["persistent_cache_warm_s"]
-        ratios["time_to_99.5pct_both_cold_nsga2_over_refined"] = \
-            n99["seconds_cold"] / cold["fresh_process_s"]
+    reaching_99 = {}
+    for key, peer in peers.items():
+        n99 = first(peer["hv"], 0.995)
+        if n99 is not None:
+            n99["seconds_cold"] = nsga2_cold_seconds(path, n99["evaluations"], pop, seed,
+                                                     screened=key == "nsga2_screened")
+        reaching_99[key] = n99
+        tag = "" if key == "nsga2" else "_screened"
+        if smallest is not None and n99 is not None:
+            warm = smallest["seconds_warm"]
+            ratios[f"time_to_99.5pct_nsga2{tag}_over_refined_warm"] = n99["seconds"] / warm
+            ratios[f"time_to_99.5pct_nsga2{tag}_previous_checkpoint_over_refined_warm"] = \
+                n99["previous_checkpoint"]["seconds"] / warm
+            ratios[f"time_to_99.5pct_nsga2{tag}_over_refined_cold"] = \
+                n99["seconds"] / cold["fresh_process_s"]
+            ratios[f"time_to_99.5pct_nsga2{tag}_over_refined_cold_persistent_cache"] = \
+                n99["seconds"] / cold["persistent_cache_warm_s"]
+            ratios[f"time_to_99.5pct_both_cold_nsga2{tag}_over_refined"] = \
+                n99["seconds_cold"] / cold["fresh_process_s"]
+    n_hv = peers["nsga2"]["hv"]
+    ns_hv = peers["nsga2_screened"]["hv"]
+    nsga = peers["nsga2"]["summary"]
+    n99 = reaching_99["nsga2"]
     return {
         "study": name,
         "normalization": {"ideal": ideal.tolist(), "nadir": nadir.tolist(),
@@ -409,15 +437,23 @@ def race(path: Path, factor: int, pop: int, seed: int, nsga_cap: int | None,
         "refined_smallest_level_reaching_99.5pct": smallest,
         "refined_cold": cold,
         "nsga2": nsga,
+        "nsga2_screened": peers["nsga2_screened"]["summary"],
         "nsga2_first_checkpoint_reaching": {
-            "99.5pct_of_reference": n99, "reference": first(1.0),
-            "refined_final_hv": first(final["hypervolume_fraction"]),
+            "99.5pct_of_reference": n99, "reference": first(n_hv, 1.0),
+            "refined_final_hv": first(n_hv, final["hypervolume_fraction"]),
             "note": f"checkpoints: {checkpoints} log-spaced evaluation counts plus the "
                     "refined levels' counts; NSGA-II evaluates a whole generation "
                     "(population) at a time, so "
                     "a checkpoint can fall up to one population past its count; seconds "
                     "exclude the checkpoint bookkeeping"},
-        "at_equal_evaluations": at_equal,
+        "nsga2_screened_first_checkpoint_reaching": {
+            "99.5pct_of_reference": reaching_99["nsga2_screened"],
+            "reference": first(ns_hv, 1.0),
+            "refined_final_hv": first(ns_hv, final["hypervolume_fraction"]),
+            "note": "NSGA-II over the pairs refine.screen_pairs keeps; counts and seconds "
+                    "include the screen's"},
+        "at_equal_evaluations": at_equal(n_hv),
+        "at_equal_evaluations_screened": at_equal(ns_hv),
         "ratios": ratios,
         "curves": {
             "grid": [[p["evaluations"], p["hypervolume_fraction"]] for p in grid_pts]
@@ -426,6 +462,8 @@ def race(path: Path, factor: int, pop: int, seed: int, nsga_cap: int | None,
             "refined_levels": [[lv["evaluations"], lv["hypervolume_fraction"]] for lv in levels],
             "nsga2": [[int(n), h] for n, h, _ in n_hv],
             "nsga2_seconds": [[float(sec), h] for n, h, sec in n_hv],
+            "nsga2_screened": [[int(n), h] for n, h, _ in ns_hv],
+            "nsga2_screened_seconds": [[float(sec), h] for n, h, sec in ns_hv],
             "refined_levels_seconds": [[lv["seconds_warm"], lv["hypervolume_fraction"]]
                                        for lv in levels],
         },
@@ -469,12 +507,16 @@ def main() -> None:
                  tuple(zip(*c["refined"], strict=True)),
              "refined effort levels (final fronts)": tuple(zip(*c["refined_levels"],
                                                                strict=True)),
-             f"NSGA-II (pop {args.pop}, archive)": tuple(zip(*c["nsga2"], strict=True))},
+             f"NSGA-II (pop {args.pop}, archive)": tuple(zip(*c["nsga2"], strict=True)),
+             f"NSGA-II, screened pairs (pop {args.pop}, archive)":
+                 tuple(zip(*c["nsga2_screened"], strict=True))},
             res["reference"]["hypervolume"], res["reference"]["evaluations"],
             seconds={"refined effort levels (warm)": tuple(zip(*c["refined_levels_seconds"],
                                                                 strict=True)),
                      f"NSGA-II (pop {args.pop}, archive)": tuple(zip(*c["nsga2_seconds"],
-                                                                     strict=True))})
+                                                                     strict=True)),
+                     f"NSGA-II, screened pairs (pop {args.pop}, archive)":
+                         tuple(zip(*c["nsga2_screened_seconds"], strict=True))})
         ns, ref = res["nsga2"], res["reference"]
         print(f"{name}: reference {ref['evaluations']} evals, HV {ref['hypervolume']:.5f}, "
               f"{ref['sweep_seconds']:.2f} s")
@@ -491,10 +533,15 @@ def main() -> None:
               f", IGD+ {ns['igd_plus']:.2e}, {ns['seconds']:.2f} s")
         hit = res["nsga2_first_checkpoint_reaching"]["99.5pct_of_reference"]
         print(f"  NSGA-II to 99.5 %: {hit}")
-        for e in res["at_equal_evaluations"]:
+        hit = res["nsga2_screened_first_checkpoint_reaching"]["99.5pct_of_reference"]
+        print(f"  NSGA-II screened to 99.5 %: {hit}")
+        for e, es in zip(res["at_equal_evaluations"], res["at_equal_evaluations_screened"],
+                         strict=False):
             print(f"  equal evals {e['refined_evaluations']}: refined "
                   f"{100 * e['refined_hypervolume_fraction']:.3f} % vs NSGA-II "
-                  f"{100 * e['nsga2_hypervolume_fraction']:.3f} % ({e['nsga2_evaluations']})")
+                  f"{100 * e['nsga2_hypervolume_fraction']:.3f} % ({e['nsga2_evaluations']}), "
+                  f"screened {100 * es['nsga2_hypervolume_fraction']:.3f} % "
+                  f"({es['nsga2_evaluations']})")
         print("  ratios: " + ", ".join(f"{k} {v:.4g}" for k, v in res["ratios"].items()
                                       if isinstance(v, float) and math.isfinite(v)))
 

@@ -392,9 +392,11 @@ class GridResult:
         return int(self.index.size) + self.screen_evaluations
 
 
-PAIR_ONLY_CONSTRAINTS = ("peak_force", "no_load_speed", "continuous_force")
+PAIR_ONLY_CONSTRAINTS = {"peak_force": "peak_force", "no_load_speed": "task_speed",
+                         "continuous_force": "rms_force"}
 """Constraints that depend on the (motor, transmission) pair only (F_sat, V_sat and the
-continuous force), not on k_s or the gains (sea_opt.constraints)."""
+continuous force), not on k_s or the gains (sea_opt.constraints), and the Limits field
+that sets each (0: unset, the margin is −inf and never binds)."""
 
 
 def screen_pairs(s: sweep.Setup) -> tuple[np.ndarray, int]:
@@ -404,7 +406,8 @@ def screen_pairs(s: sweep.Setup) -> tuple[np.ndarray, int]:
     limit set in the study, every pair passes and nothing is spent."""
     ds = s.space
     n_c, n_k, _, _ = ds.shape
-    cols = [j for j, n in enumerate(s.constraint_names) if n in PAIR_ONLY_CONSTRAINTS]
+    cols = [j for j, n in enumerate(s.constraint_names) if n in PAIR_ONLY_CONSTRAINTS
+            and float(getattr(s.lim, PAIR_ONLY_CONSTRAINTS[n])) > 0]
     if not cols:
         return np.arange(n_c, dtype=np.int64), 0
     index = np.ravel_multi_index((np.arange(n_c), np.full(n_c, n_k // 2), np.zeros(n_c, int),
@@ -1030,7 +1033,16 @@ def for_study(s: sweep.Setup, front_index: np.ndarray, front_f: np.ndarray,
     r = refine(s, st)
     ok = r.feasible
     f, combo, values = r.archive()
-    # A refined design equal to a grid design adds nothing: the grid row is kept.
+    # Rows that repeat another's objectives add nothing to the front (several solves of one
+    # pair can take the same first step): the first of equal (pair, objectives) rows is kept,
+    # and a refined design equal in objectives to a grid design gives way to the grid row.
+    if f.shape[0]:
+        _, first = np.unique(np.column_stack([combo, f]), axis=0, return_index=True)
+        first = np.sort(first)
+        combo, values, f = combo[first], values[first], f[first]
+        on_grid = {tuple(row) for row in front_f.tolist()}
+        new = np.array([tuple(row) not in on_grid for row in f.tolist()], dtype=bool)
+        combo, values, f = combo[new], values[new], f[new]
     g_keep, r_keep = _merge(front_f, f)
     combo, values, f = combo[r_keep], values[r_keep], f[r_keep]
     # Evaluated again by the kernel pareto.csv's columns come from (a separate program):

@@ -407,16 +407,22 @@ def spectral_radius(mat: Array, squarings: int = 48) -> Array:
 def _radius_sensitivity_host(m: np.ndarray) -> np.ndarray:
     """∂|λ_max|/∂M (real, same shape as m, any leading batch axes) from numpy's eig."""
     m = np.asarray(m)
-    lam, vec = np.linalg.eig(m)
+    # A non-finite matrix (a diverged candidate, flagged by its status) gets a zero
+    # sensitivity instead of an exception inside the callback; a defective one (eigenvectors
+    # not independent) gets the pseudo-inverse's finite answer.
+    finite = np.all(np.isfinite(m), axis=(-2, -1))
+    m_safe = np.where(finite[..., None, None], m, 0.0)
+    lam, vec = np.linalg.eig(m_safe)
     top = np.argmax(np.abs(lam), axis=-1)[..., None]
     lam_top = np.take_along_axis(lam, top, axis=-1)[..., 0]
     v = np.take_along_axis(vec, top[..., None, :], axis=-1)[..., 0]      # right eigenvector
-    left = np.linalg.inv(vec)                                             # rows: w^H, w^H v = 1
+    left = np.linalg.pinv(vec)                                            # rows: w^H, w^H v = 1
     w_h = np.take_along_axis(left, top[..., None], axis=-2)[..., 0, :]
     mod = np.abs(lam_top)
     phase = np.where(mod > 0, np.conj(lam_top) / np.where(mod > 0, mod, 1.0), 0.0)
     sens = np.real(phase[..., None, None] * w_h[..., :, None] * v[..., None, :])
-    return np.where(np.isfinite(sens), sens, 0.0).astype(m.dtype)
+    sens = np.where(finite[..., None, None] & np.isfinite(sens), sens, 0.0)
+    return sens.astype(m.dtype)
 
 
 @spectral_radius.defjvp

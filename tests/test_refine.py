@@ -266,7 +266,7 @@ def test_archived_iterates_are_exact_feasible_evaluations(tiny):
     F, C, V = r.archive()
     assert F.shape[0] > r.feasible.sum()  # iterates add designs beyond the final ones
     pick = np.unique(np.linspace(0, F.shape[0] - 1, 120).astype(int))
-    assert np.all(independent_margins(s, C[pick], V[pick]) <= 1e-12)
+    assert np.all(independent_margins(s, C[pick], V[pick]) <= 0)
     _, status, f, ok = refine.evaluate_designs(s, C[pick], V[pick])
     assert np.all(status == 0)
     np.testing.assert_allclose(f, F[pick], rtol=1e-12)
@@ -295,6 +295,9 @@ def test_pair_screen_and_coarse_start(tmp_path):
     p0 = tmp_path / "probe.toml"
     p0.write_text(TEXT)
     s0 = sweep.setup(load_config(p0), p0)
+    # no pair-only limit set: nothing to screen, nothing spent
+    pairs0, spent0 = refine.screen_pairs(s0)
+    assert spent0 == 0 and pairs0.tolist() == [0, 1]
     f_cont = s0.space.combo_arrays["F_cont"]
     p = tmp_path / "screen.toml"
     p.write_text(SCREEN_TEXT.format(rms=float(np.sqrt(f_cont[0] * f_cont[1]))))

@@ -100,11 +100,12 @@ def test_merged_pareto_csv(study_run):
     rf = summary["refinement"]
     assert rf["front_refined_rows"] == src.count("refined")
     assert rf["front_grid_rows"] == src.count("grid")
-    # pair screen (one per pair) + grid + (rounds x steps + 1) per solved problem + 1 per
-    # interpolated design; both pairs pass the screen, so the start grid is the study's
-    assert rf["pair_screen_evaluations"] == 2 and rf["start_grid_candidates"] == 56
+    # pair screen + grid + (rounds x steps + 1) per solved problem + 1 per interpolated
+    # design; the study sets no pair-only limit, so the screen spends nothing and the start
+    # grid is the study's
+    assert rf["pair_screen_evaluations"] == 0 and rf["start_grid_candidates"] == 56
     assert rf["evaluations_per_problem"] == [11, 11, 1]
-    assert rf["evaluations"] == 2 + 56 + sum(n * e for n, e in zip(
+    assert rf["evaluations"] == 56 + sum(n * e for n, e in zip(
         rf["problems"], rf["evaluations_per_problem"], strict=True))
     assert rf["hypervolume_merged_front"] > rf["hypervolume_sweep_front"]
     # Refined rows: no grid index; design variables in user units reproduce the row's metrics
@@ -381,3 +382,21 @@ def test_chosen_from_merged_front_with_a_gain_grid(tmp_path):
         assert float(m.lfb) / TWO_PI == pytest.approx(float(row["lfb_hz"]), rel=1e-12)
         assert float(m.impedance_max) == pytest.approx(float(row["impedance_max_N_per_m"]),
                                                        rel=1e-12)
+
+
+def test_refined_time_domain_rejections_are_counted(chosen_run):
+    # The summary's rejection counts of refined designs: the total, and per reason, each
+    # design counted once per margin it fails (a design can fail several). The study has
+    # [controller] unset, but a hint is only given when every refined design failed.
+    _, _, summary, _, _ = chosen_run
+    rf = summary["refinement"]
+    rejected = rf["refined_rejected_by_time_domain"]
+    by = rf["refined_rejected_by_reason"]
+    assert isinstance(rejected, int) and isinstance(by, dict)
+    assert all(n.startswith("rollout_") and 0 < c <= rejected for n, c in by.items())
+    assert (sum(by.values()) >= rejected) and (rejected == 0) == (not by)
+    assert rf["refined_on_closed_form_front"] >= rejected
+    everything_failed = rejected == rf["refined_on_closed_form_front"] > 0
+    assert (rf["hint"] is not None) == (everything_failed
+                                        and by.get("rollout_sampled_stability", 0) > rejected // 2)
+    assert rf["dropped_on_recheck"] == 0  # same arithmetic in both kernels for this study

@@ -13,7 +13,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 _STYLES = {"grid": ("#7f7f7f", "s-"), "refined effort": ("#ff7f0e", "D"),
-           "refined": ("#d62728", "o-"), "NSGA-II": ("#1f77b4", "-")}
+           "refined": ("#d62728", "o-"), "NSGA-II, screened": ("#9467bd", "--"),
+           "NSGA-II": ("#1f77b4", "-")}
+"""Label prefix → (colour, line style); the first matching prefix wins."""
 
 
 def _style(label: str) -> tuple[str, str]:
@@ -60,7 +62,7 @@ def hypervolume_figure(path: Path, study: str, curves: dict[str, tuple[list, lis
         ax.axhline(100.0, color="k", linewidth=0.8, linestyle="--")
         ax.axhline(99.5, color="k", linewidth=0.6, linestyle=":")
         ax.set_xscale("log")
-        ax.set_xlabel("wall-clock [s] (log scale; refined: warm, grid included)")
+        ax.set_xlabel("wall-clock [s] (log scale; refined: warm, start grid included)")
         ax.set_ylabel("hypervolume [% of the reference front's]")
         ax.set_title(f"{study}: hypervolume against wall-clock (zoom)", fontsize=10)
         ax.set_ylim(*zoom)

@@ -24,8 +24,11 @@ For each study:
 
 Normalization: ideal and nadir of the reference front (minimization form), reference point 1.1.
 Hypervolume exact (3 and 4 objectives). IGD+ against the reference front in the same
-coordinates. Wall-clock: refined = grid + solves + re-evaluation
-+ densify, warm; NSGA-II's kernel compiled before its timed run.
+coordinates. Wall-clock: refined = pair screen + start grid + solves + exact re-evaluation,
+warm (best of 3); NSGA-II's kernel compiled before its timed run, and the same run as the
+first work of a fresh process for its cold time. A second NSGA-II searches only the pairs the
+screen keeps, charged the screen's evaluations and time (the screen is a property of the
+problem any method can use).
 Writes results/front-quality/<study>.json and <study>-hypervolume.png.
 """
 

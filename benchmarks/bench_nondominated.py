@@ -30,20 +30,12 @@ import time
 from pathlib import Path
 
 import numpy as np
+from bench_pareto import best_of  # benchmarks/ is the script's directory
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
 from sea_opt import pareto, refine
 
 PEER_ROWS = 20_000
-
-
-def best_of(f, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        f()
-        times.append(time.perf_counter() - t)
-    return min(times)
 
 
 def pymoo_mask(F: np.ndarray) -> np.ndarray:

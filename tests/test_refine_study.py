@@ -141,13 +141,21 @@ def test_refined_study_is_deterministic(study_run):
 
 
 def test_refine_off_by_default(tmp_path):
+    # Without [refine]: no `source` column, and the chosen designs are grid designs, each
+    # equal to its pareto.csv row.
     p = write(tmp_path, BASE)
     assert main(["run", str(p), "--out", str(tmp_path / "out"), "--quiet"]) == 0
-    header, _ = read(tmp_path / "out" / "pareto.csv")
+    header, rows = read(tmp_path / "out" / "pareto.csv")
     assert "source" not in header
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["refinement"].startswith("not run")
     assert summary["config"]["refine"]["enabled"] is False
+    assert summary["front_size"] == len(rows)
+    by_index = {r[0]: r for r in rows}
+    for c in summary["chosen"]:
+        assert set(c) == {"label", "index", "row"}  # no `source` key without [refine]
+        assert isinstance(c["index"], int)
+        assert c["row"] == dict(zip(header, by_index[str(c["index"])], strict=True))
 
 
 def test_verify_designs_matches_the_grid_path(tmp_path):
@@ -341,20 +349,6 @@ def test_design_curves_grid_wrapper_matches_pair_values(study_run):
         tf = control.tf([k_s * K_d, k_s * (K_p + 1)], [m_m, b_m + k_s * K_d, k_s * (K_p + 1)])
         mag = np.abs(tf(1j * TWO_PI * freq))
         np.testing.assert_allclose(b["gcl"][q], mag, rtol=1e-9)
-
-
-def test_refine_off_chosen_are_grid_designs(tmp_path):
-    p = write(tmp_path, BASE)
-    assert main(["run", str(p), "--out", str(tmp_path / "out"), "--quiet"]) == 0
-    header, rows = read(tmp_path / "out" / "pareto.csv")
-    assert "source" not in header
-    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
-    assert summary["front_size"] == len(rows)
-    by_index = {r[0]: r for r in rows}
-    for c in summary["chosen"]:
-        assert set(c) == {"label", "index", "row"}  # no `source` key without [refine]
-        assert isinstance(c["index"], int)
-        assert c["row"] == dict(zip(header, by_index[str(c["index"])], strict=True))
 
 
 def test_chosen_from_merged_front_with_a_gain_grid(tmp_path):

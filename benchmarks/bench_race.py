@@ -219,20 +219,20 @@ def nsga2(s: sweep.Setup, evaluations: int, pop: int, seed: int, checkpoints: in
 
 
 LADDER = (
-    refine.RefineSettings(scalarizations=4, focus_scalarizations=8, start_k_s_count=8),
-    refine.RefineSettings(scalarizations=8, focus_scalarizations=16, start_k_s_count=8),
-    refine.RefineSettings(scalarizations=16, focus_scalarizations=32, start_k_s_count=8),
-    refine.RefineSettings(scalarizations=16, focus_scalarizations=64, start_k_s_count=8),
-    refine.RefineSettings(scalarizations=16, focus_scalarizations=192, start_k_s_count=8),
+    refine.RefineSettings(scalarizations=4, focus_scalarizations=8),
+    refine.RefineSettings(scalarizations=8, focus_scalarizations=16),
+    refine.RefineSettings(scalarizations=16, focus_scalarizations=32),
+    refine.RefineSettings(scalarizations=16, focus_scalarizations=64),
     refine.RefineSettings(),
-    refine.RefineSettings(scalarizations=16, focus_scalarizations=768, start_k_s_count=8),
-    refine.RefineSettings(scalarizations=16, focus_scalarizations=1536, start_k_s_count=8),
+    refine.RefineSettings(scalarizations=16, focus_scalarizations=384),
+    refine.RefineSettings(scalarizations=16, focus_scalarizations=768),
+    refine.RefineSettings(scalarizations=16, focus_scalarizations=1536),
 )
-"""Effort levels, smallest first: every level but the defaults (the sixth, what a study's
-`[refine]` runs: the whole study grid as start) starts from 8 of the study's k_s values; none
-interpolates (`densify` 0: on biped-knee's three varying objectives interpolated designs
-cost more hypervolume per evaluation than more weights). Same rounds and steps: one compiled
-solver serves them all."""
+"""Effort levels, smallest first; the fifth is the defaults (what a study's `[refine]` runs).
+All start from 8 of the study's k_s values (more for a pair with no feasible design among
+them) and none interpolates (`densify` 0: on biped-knee's three varying objectives
+interpolated designs cost more hypervolume per evaluation than more weights). Same rounds
+and steps: one compiled solver serves them all."""
 
 
 def _settings_dict(st: refine.RefineSettings) -> dict:

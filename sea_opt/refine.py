@@ -83,8 +83,9 @@ class RefineSettings:
     """How the refinement runs.
 
     scalarizations: weight vectors per (motor, transmission) pair in stage 1 [-]
-    focus_scalarizations: weight vectors per pair in stage 2, for the pairs that reach the
-        front after stage 1 [-]; 0 skips stage 2
+    focus_scalarizations: weight vectors per pair in stage 2, on average, for the pairs that
+        reach the front after stage 1 [-] (shared in proportion to each pair's part of the
+        front, `focus_counts`); 0 skips stage 2
     rounds: augmented-Lagrangian multiplier updates [-]
     steps: adam steps per round [-]
     learning_rate: adam step size in the normalized box [-] (cosine-decayed to 1 % of it)
@@ -93,8 +94,11 @@ class RefineSettings:
     densify: designs interpolated (in the unit box) between neighbouring designs of one pair
         on the final front, per neighbour pair [-], each evaluated exactly once; 0 skips it
     start_k_s_count: k_s values of the grid refinement starts from, a subset of the study's
-        k_s grid [-]; 0 (default) starts from the whole study grid. A coarser start spends
-        fewer evaluations before the first step; the solves then move k_s off the grid.
+        k_s grid [-]; 0 starts from the whole study grid. A coarse start spends fewer
+        evaluations before the first step (the solves then move k_s off the grid); a pair
+        with no feasible design in it is started from more values (`start_grid`).
+    start_gain_count: values of each gain the start grid takes from the study's [-]; 0
+        takes them all. As with k_s, the solves move the gains between grid values.
     """
 
     scalarizations: int = 16
@@ -106,7 +110,8 @@ class RefineSettings:
     penalty_growth: float = 4.0
     temperature: float = 0.01
     densify: int = 0
-    start_k_s_count: int = 0
+    start_k_s_count: int = 8
+    start_gain_count: int = 3
 
     def __post_init__(self) -> None:
         for name in ("scalarizations", "rounds", "steps"):
@@ -123,10 +128,11 @@ class RefineSettings:
             if not isinstance(f, int) or isinstance(f, bool) or f < 0:
                 raise ValueError(f"RefineSettings.{name} must be a whole number >= 0, "
                                  f"got {f!r}")
-        c = self.start_k_s_count
-        if not isinstance(c, int) or isinstance(c, bool) or (c != 0 and c < 2):
-            raise ValueError(f"RefineSettings.start_k_s_count must be 0 (the study grid) or a "
-                             f"whole number >= 2, got {c!r}")
+        for name in ("start_k_s_count", "start_gain_count"):
+            c = getattr(self, name)
+            if not isinstance(c, int) or isinstance(c, bool) or (c != 0 and c < 2):
+                raise ValueError(f"RefineSettings.{name} must be 0 (all of the study's values) "
+                                 f"or a whole number >= 2, got {c!r}")
         g = self.penalty_growth
         if not isinstance(g, int | float) or not math.isfinite(g) or g < 1:
             raise ValueError(f"RefineSettings.penalty_growth must be a finite number >= 1, "
@@ -335,32 +341,30 @@ def _solver(n_combos: int, targets: bool, names: tuple[str, ...], box: Box,
             g = jnp.where(jnp.isfinite(g), g, FINITE_FLOOR)
             return s, g + SAFETY, record
 
-        def lagrangian(y, lam, mu):
+        def objective_and_margins(y):
             s, g, record = parts(y)
-            return s + jnp.sum(jnp.maximum(0.0, lam + mu * g) ** 2 - lam**2) / (2.0 * mu), record
+            return (s, g), record
 
-        value_and_grad = jax.value_and_grad(lagrangian, has_aux=True)
-
-        def step(carry, _):
+        def step(carry, i):
+            # L = s + Σ [max(0, λ + μ g)² − λ²] / (2μ); each step evaluates the design once:
+            # value, margins and (by one vector-Jacobian product) the gradient of L.
             y, state, lam, mu = carry
-            (_, record), grad = value_and_grad(y, lam, mu)
+            (_, g), pullback, record = jax.vjp(objective_and_margins, y, has_aux=True)
+            # A round ends where the next begins: λ ← max(0, λ + μ g) and μ ← growth μ from
+            # the margins of the design the round ended on, which this step stands on.
+            new_round = (i > 0) & (i % steps == 0)
+            lam = jnp.where(new_round, jnp.maximum(0.0, lam + mu * g), lam)
+            mu = jnp.where(new_round, mu * growth, mu)
+            (grad,) = pullback((jnp.ones_like(mu), jnp.maximum(0.0, lam + mu * g)))
             upd, state = opt.update(grad, state, y)
             y = jnp.clip(optax.apply_updates(y, upd), 0.0, 1.0)
             return (y, state, lam, mu), record
 
-        def round_(carry, _):
-            y, state, lam, mu = carry
-            (y, state, lam, mu), path = jax.lax.scan(step, (y, state, lam, mu), None,
-                                                     length=steps)
-            _, g, _ = parts(y)
-            lam = jnp.maximum(0.0, lam + mu * g)
-            return (y, state, lam, mu * growth), path
-
-        n_g = jnp.shape(parts(y0)[1])[0]
+        n_g = jax.eval_shape(parts, y0)[1].shape[0]
         lam0 = jnp.zeros((n_g,), dtype=y0.dtype)
         mu0 = jnp.asarray(penalty, dtype=y0.dtype)
-        (y, _, _, _), path = jax.lax.scan(round_, (y0, opt.init(y0), lam0, mu0), None,
-                                          length=rounds)
+        (y, _, _, _), path = jax.lax.scan(step, (y0, opt.init(y0), lam0, mu0),
+                                          jnp.arange(rounds * steps))
         values = box.to_values(y)
         g, status, f = design_one(ic, values, arrays, n_combos, targets, req, lim, resolution,
                                   names, controller)
@@ -416,33 +420,59 @@ def screen_pairs(s: sweep.Setup) -> tuple[np.ndarray, int]:
     return np.flatnonzero(np.all(~(g > 0), axis=1)).astype(np.int64), int(n_c)
 
 
-def start_index(ds: space.DesignSpace, k_s_count: int = 0,
-                pairs: np.ndarray | None = None) -> np.ndarray | None:
-    """Flat indices of the grid refinement starts from: every gain value of the pairs `pairs`
-    (all by default) with `k_s_count` of the study's k_s values, evenly spread in index (both
-    ends kept; 0 or at least the study's count: all of them). None for the whole grid."""
+def _spread(n: int, count: int) -> np.ndarray:
+    """`count` of n indices evenly spread, both ends kept (all of them for count 0 or ≥ n)."""
+    if count == 0 or count >= n:
+        return np.arange(n, dtype=np.int64)
+    return np.unique(np.round(np.linspace(0, n - 1, count)).astype(np.int64))
+
+
+def start_index(ds: space.DesignSpace, k_s_count: int = 0, pairs: np.ndarray | None = None,
+                gain_count: int = 0) -> np.ndarray | None:
+    """Flat indices of the pairs `pairs` (all by default) × `k_s_count` of the study's k_s
+    values × `gain_count` of each gain axis's values, each evenly spread in index with both
+    ends kept (0, or at least the axis's length: all of them). None for the whole grid."""
     n_c, n_k, n_1, n_2 = ds.shape
-    whole_k = k_s_count == 0 or k_s_count >= n_k
-    if whole_k and (pairs is None or pairs.size == n_c):
-        return None
-    ks = np.arange(n_k) if whole_k else \
-        np.unique(np.round(np.linspace(0, n_k - 1, k_s_count)).astype(np.int64))
+    lengths = (n_k, n_1, n_2)
+    axes = [_spread(n, c) for n, c in zip(lengths, (k_s_count, gain_count, gain_count),
+                                          strict=True)]
     pairs = np.arange(n_c) if pairs is None else np.asarray(pairs, dtype=np.int64)
-    ic, ik, i1, i2 = np.meshgrid(pairs, ks, np.arange(n_1), np.arange(n_2), indexing="ij")
-    return np.ravel_multi_index((ic.ravel(), ik.ravel(), i1.ravel(), i2.ravel()), ds.shape)
+    if pairs.size == n_c and all(a.size == n for a, n in zip(axes, lengths, strict=True)):
+        return None
+    grid = np.meshgrid(pairs, *axes, indexing="ij")
+    return np.ravel_multi_index(tuple(g.ravel() for g in grid), ds.shape)
 
 
 def start_grid(s: sweep.Setup, settings: RefineSettings) -> GridResult:
     """The grid refinement starts from: the pairs passing `screen_pairs`, with
-    `settings.start_k_s_count` k_s values (0: all of the study's). Its evaluations include
-    the screen's."""
+    `settings.start_k_s_count` k_s values and `settings.start_gain_count` values of each
+    gain (0: all of the study's). A pair with no feasible design there is sampled again with
+    a quarter of the step on each axis (m → 4m − 3 values; only designs not yet evaluated),
+    until one is feasible or the study grid is used up: a pair with a feasible design on the
+    study grid is never left out. Its evaluations include the screen's."""
     t0 = time.perf_counter()
     ds = s.space
     pairs, spent = screen_pairs(s)
-    index = start_index(ds, settings.start_k_s_count, pairs)
-    index = np.arange(ds.size, dtype=np.int64) if index is None else index
-    _, _, f, feasible = _exact_batches(s, *grid_values(ds, index))
-    return GridResult(index=index, f=f, feasible=feasible, seconds=time.perf_counter() - t0,
+    k_count, g_count = settings.start_k_s_count, settings.start_gain_count
+    parts_index, parts_f, parts_ok = [], [], []
+    seen = np.empty(0, dtype=np.int64)
+    todo = pairs
+    while todo.size:
+        index = start_index(ds, k_count, todo, g_count)
+        index = np.arange(ds.size, dtype=np.int64) if index is None else index
+        index = np.setdiff1d(index, seen)
+        _, _, f, feasible = _exact_batches(s, *grid_values(ds, index))
+        parts_index.append(index)
+        parts_f.append(f)
+        parts_ok.append(feasible)
+        seen = np.union1d(seen, index)
+        todo = np.setdiff1d(todo, ds.unravel(index[feasible])[0])
+        if k_count == 0 and g_count == 0:
+            break
+        k_count, g_count = (0 if c == 0 or 4 * c - 3 >= n else 4 * c - 3
+                            for c, n in ((k_count, ds.shape[1]), (g_count, max(ds.shape[2:]))))
+    return GridResult(index=np.concatenate(parts_index), f=np.concatenate(parts_f),
+                      feasible=np.concatenate(parts_ok), seconds=time.perf_counter() - t0,
                       screen_evaluations=spent)
 
 
@@ -620,13 +650,34 @@ def grid_values(ds: space.DesignSpace, index: np.ndarray) -> tuple[np.ndarray, n
     return ic, np.stack([ds.k_s[ik], ds.g1[i1], ds.g2[i2]], axis=1)
 
 
-def _problems(box: Box, vary: np.ndarray, W: np.ndarray, pairs: np.ndarray, combo: np.ndarray,
+FOCUS_FLOOR = 4
+"""Fewest stage-2 weights any pair on the front gets, however small its share of the front."""
+
+
+def focus_counts(front_combo: np.ndarray, per_pair: int) -> tuple[np.ndarray, np.ndarray]:
+    """(pairs, weights each) for stage 2: the pairs on the merged front share
+    `per_pair` × (their number) weights in proportion to how many front points each holds,
+    at least FOCUS_FLOOR (or `per_pair`, if smaller) each. Largest remainders round the shares
+    to whole numbers, so the total is kept unless the floor lifts it."""
+    pairs, held = np.unique(front_combo, return_counts=True)
+    total = per_pair * pairs.size
+    floor = min(FOCUS_FLOOR, per_pair)
+    share = held / held.sum() * total
+    count = np.floor(share).astype(np.int64)
+    order = np.argsort(-(share - count), kind="stable")
+    count[order[:total - count.sum()]] += 1
+    return pairs, np.maximum(count, floor)
+
+
+def _problems(box: Box, vary: np.ndarray, W, pairs: np.ndarray, combo: np.ndarray,
               F: np.ndarray, V: np.ndarray):
-    """Rows (pair, y0, w, ideal, span) for every pair × weight. Per pair: normalization by
-    the pair's front among the known feasible points (F, V with pair `combo`), and each
-    weight starts at that front's best point for it."""
+    """Rows (pair, y0, w, ideal, span) for every pair × weight; `W` is one weight array for
+    all pairs or a function of the pair giving its own. Per pair: normalization by the
+    pair's front among the known feasible points (F, V with pair `combo`), and each weight
+    starts at that front's best point for it."""
     rows_c, rows_y, rows_w, rows_ideal, rows_span = [], [], [], [], []
     for c in pairs:
+        Wc = W(int(c)) if callable(W) else W
         sel = combo == c
         fc = F[sel][:, vary]
         front = pareto.non_dominated(fc)
@@ -635,13 +686,13 @@ def _problems(box: Box, vary: np.ndarray, W: np.ndarray, pairs: np.ndarray, comb
         span = np.where(nadir > ideal, nadir - ideal, np.maximum(np.abs(ideal), 1e-12) * 0.1)
         z = (fc[front] - ideal) / span
         y_front = box.to_unit(V[sel][front])
-        cheb = np.max(W[:, None, :] * (z[None, :, :] - UTOPIA), axis=2)
+        cheb = np.max(Wc[:, None, :] * (z[None, :, :] - UTOPIA), axis=2)
         best = np.argmin(cheb, axis=1)
-        rows_c.append(np.full(W.shape[0], c, dtype=np.int64))
+        rows_c.append(np.full(Wc.shape[0], c, dtype=np.int64))
         rows_y.append(y_front[best])
-        rows_w.append(W)
-        rows_ideal.append(np.tile(ideal, (W.shape[0], 1)))
-        rows_span.append(np.tile(span, (W.shape[0], 1)))
+        rows_w.append(Wc)
+        rows_ideal.append(np.tile(ideal, (Wc.shape[0], 1)))
+        rows_span.append(np.tile(span, (Wc.shape[0], 1)))
     return tuple(np.concatenate(r) for r in (rows_c, rows_y, rows_w, rows_ideal, rows_span))
 
 
@@ -735,7 +786,8 @@ def refine(s: sweep.Setup, settings: RefineSettings | None = None,
            grid: GridResult | None = None) -> RefineResult:
     """Refine the study's front: grid → stage 1 (every pair with a feasible grid point,
     `scalarizations` weights each) → stage 2 (the pairs on the merged front,
-    `focus_scalarizations` weights each, started from what stage 1 found) → merged front.
+    `focus_scalarizations` weights each on average, more to a pair holding more of the
+    front, started from what stage 1 found) → merged front.
     Each stage is a vmapped, jitted solve (CHUNK problems per call) whose final designs are
     re-evaluated exactly in the same program. `grid` may be passed when already computed (its
     evaluations are counted either way); by default `start_grid(s, settings)`: the
@@ -774,10 +826,18 @@ def refine(s: sweep.Setup, settings: RefineSettings | None = None,
         # own points on that front only: the weights then aim at the segment of the pair's
         # front that is globally non-dominated, not at parts other pairs dominate.
         known = (F, C, V) if q == 0 else front
-        pairs = np.unique(known[1])
+        if q == 0:
+            pairs = np.unique(known[1])
+            W = weights(count, len(varying))
+        else:
+            # Stage 2 spends its weights where the front is: a pair holding more of the
+            # merged front (a longer stretch of it, or a surface with three varying
+            # objectives) gets proportionally more.
+            pairs, per = focus_counts(known[1], count)
+            W = {int(c): weights(int(n), len(varying))
+                 for c, n in zip(pairs, per, strict=True)}.__getitem__
         st = _stage(s, box, varying, settings,
-                    _problems(box, vary, weights(count, len(varying)), pairs, known[1],
-                              known[0], known[2]))
+                    _problems(box, vary, W, pairs, known[1], known[0], known[2]))
         stages.append(st)
         tb = time.perf_counter()
         front = _with_stage(front, st)

@@ -379,9 +379,13 @@ REFINE_KEYS = {
     "densify": Key((int,), 0, _whole(0), "a whole number >= 0",
                    "designs interpolated between neighbouring front designs of one pair [-] "
                    "(0: none)"),
-    "start_k_s_count": Key((int,), 0, lambda v: v == 0 or v >= 2, "0 or a whole number >= 2",
+    "start_k_s_count": Key((int,), 8, lambda v: v == 0 or v >= 2, "0 or a whole number >= 2",
                            "k_s values of the grid refinement starts from, a subset of the "
-                           "study's k_s grid [-] (0: the whole study grid)"),
+                           "study's k_s grid [-] (0: all; more for a pair with no feasible "
+                           "design among them)"),
+    "start_gain_count": Key((int,), 3, lambda v: v == 0 or v >= 2, "0 or a whole number >= 2",
+                            "values of each gain in the grid refinement starts from, a subset "
+                            "of the study's [-] (0: all; more as for start_k_s_count)"),
 }
 """The [refine] section: sea_opt.refine.RefineSettings fields (dimensionless) and `enabled`."""
 

@@ -1,5 +1,7 @@
 """Gradient refinement of the front (sea_opt.refine) and the front-quality measures."""
 
+from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -9,6 +11,8 @@ from sea_opt import constraints, model, pareto, quality, refine, space, sweep
 from sea_opt._types import TWO_PI
 from sea_opt.hardware import Plant
 from sea_opt.study import load_config
+
+ROOT = Path(__file__).resolve().parents[1]
 
 # One motor, two leads; LFB against impedance with a binding stiction limit: the front per
 # pair is a curve in k_s whose LFB end is the paper's closed-form k_s upper bound.
@@ -308,7 +312,7 @@ def test_pair_screen_and_coarse_start(tmp_path):
     ic = s.space.unravel(whole.index)[0]
     assert set(pairs.tolist()) == set(np.unique(ic[whole.feasible]).tolist())
     assert pairs.size == 1
-    start = refine.start_grid(s, refine.RefineSettings())
+    start = refine.start_grid(s, refine.RefineSettings(start_k_s_count=0, start_gain_count=0))
     assert start.evaluations == spent + whole.index.size // 2
     # same feasible designs as the whole grid: nothing the screen dropped was feasible
     assert set(start.index[start.feasible].tolist()) \
@@ -323,6 +327,46 @@ def test_pair_screen_and_coarse_start(tmp_path):
     assert set(r.front_combo.tolist()) <= set(pairs.tolist())
     with pytest.raises(ValueError, match="RefineSettings.start_k_s_count"):
         refine.RefineSettings(start_k_s_count=1)
+    with pytest.raises(ValueError, match="RefineSettings.start_gain_count"):
+        refine.RefineSettings(start_gain_count=1)
+
+
+def test_focus_counts_share_weights_by_front_points():
+    # 90 / 9 / 1 front points, 10 weights per pair on average: shares 27, 2.7, 0.3 of 30,
+    # rounded by largest remainder to 27, 3, 0, then lifted to the floor of 4.
+    combo = np.repeat([5, 7, 9], [90, 9, 1])
+    pairs, count = refine.focus_counts(combo, 10)
+    assert pairs.tolist() == [5, 7, 9] and count.tolist() == [27, 4, 4]
+    # equal parts: every pair gets the average; the total is kept exactly when no floor binds
+    pairs, count = refine.focus_counts(np.repeat([0, 1, 2], 5), 7)
+    assert count.tolist() == [7, 7, 7]
+    pairs, count = refine.focus_counts(np.repeat([0, 1, 2], [3, 3, 4]), 10)
+    assert count.sum() == 30 and count.tolist() == [9, 9, 12]
+    # an average below the floor: the floor is that average (4 weights in all, 2 at least)
+    assert refine.focus_counts(np.repeat([0, 1], [99, 1]), 2)[1].tolist() == [4, 2]
+
+
+def test_coarse_start_leaves_no_feasible_pair_out():
+    # Outside truth: the whole study grid over the screened pairs. In robinson1999 two pairs
+    # have feasible designs only between the 8 k_s values of the default start; the start
+    # grid must widen for them (and for the pair with none) and end with every pair that has
+    # a feasible grid design, at far fewer evaluations than the whole grid.
+    path = ROOT / "studies" / "robinson1999.toml"
+    s = sweep.setup(load_config(path), path)
+    pairs, _ = refine.screen_pairs(s)
+    whole = refine.start_grid(s, refine.RefineSettings(start_k_s_count=0, start_gain_count=0))
+    feasible_pairs = set(np.unique(s.space.unravel(whole.index[whole.feasible])[0]).tolist())
+    settings = refine.RefineSettings()
+    first = refine.start_index(s.space, settings.start_k_s_count, pairs,
+                               settings.start_gain_count)
+    _, _, _, ok = refine._exact_batches(s, *refine.grid_values(s.space, first))
+    assert set(np.unique(s.space.unravel(first[ok])[0]).tolist()) < feasible_pairs
+    start = refine.start_grid(s, settings)
+    assert set(np.unique(s.space.unravel(start.index[start.feasible])[0]).tolist()) \
+        == feasible_pairs
+    assert np.unique(start.index).size == start.index.size  # no design evaluated twice
+    assert set(start.index.tolist()) <= set(whole.index.tolist())
+    assert start.evaluations < whole.evaluations / 3
 
 
 def test_densify_neighbours_with_three_varying_objectives(rng):

@@ -41,6 +41,7 @@ def write(tmp_path, text):
     ("[refine]\ndensify = true\n", "refine.densify"),
     ("[refine]\nrounds = \"3\"\n", "refine.rounds"),
     ("[refine]\nstart_k_s_count = 1\n", "refine.start_k_s_count"),
+    ("[refine]\nstart_gain_count = 1\n", "refine.start_gain_count"),
 ])
 def test_bad_refine_key_names_key_and_file(tmp_path, capsys, section, needle):
     p = write(tmp_path, BASE + section)

@@ -9,8 +9,9 @@ For each study:
   keyed by a hash of the resolved study config and the factor;
 - grid family: the study grid at factors 1, 2, 4 (and the reference at 10);
 - refined: sea_opt.refine.refine at the effort levels of LADDER (best of 3 warm runs each);
-  its evaluations include the pair screen's and the start grid's (the study grid, or 8 of
-  its k_s values); its front holds every feasible design it evaluated; the smallest
+  its evaluations include the pair screen's and the start grid's (8 k_s values and 3 values
+  per gain, widened where a pair has no feasible design); its front holds every feasible
+  design it evaluated; the smallest
   level reaching 99.5 % is also timed cold in fresh processes, without and with JAX's
   persistent compilation cache;
   the largest level's effort curve is the merged front after 1 ... total gradient steps;

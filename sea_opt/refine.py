@@ -49,7 +49,7 @@ from __future__ import annotations
 import functools
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
@@ -1027,7 +1027,9 @@ class StudyRefinement:
     values (k_s [N/m or N m/rad], then ω_c [rad/s] and ζ_c, or K_p and K_d [s]), f: the
     refined designs on it (minimization form); verified: their time-domain VerifyResult
     (row i ↔ refined design i) when the study has [verify], else None; summary: counts and
-    timings for summary.json.
+    timings for summary.json; rejected_combo, rejected_values, rejected_verified: the refined
+    designs on the closed-form merged front that the time domain rejected, and their
+    VerifyResult (None without rejections).
     """
 
     grid_index: np.ndarray
@@ -1038,6 +1040,9 @@ class StudyRefinement:
     verified: object
     summary: dict
     sweep_front_f: np.ndarray
+    rejected_combo: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
+    rejected_values: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
+    rejected_verified: object = None
 
     @property
     def front_f(self) -> np.ndarray:
@@ -1122,6 +1127,7 @@ def for_study(s: sweep.Setup, front_index: np.ndarray, front_f: np.ndarray,
     verified = None
     rejected = 0
     rejected_by: dict[str, int] = {}
+    rejected_designs: dict = {}
     hint = None
     if vr is not None and s.verify is not None and combo.size:
         verified = verify_designs(s, s.verify, combo, values)
@@ -1139,6 +1145,9 @@ def for_study(s: sweep.Setup, front_index: np.ndarray, front_f: np.ndarray,
                     "derivative_cutoff_hz) as in [verify] so that the sweep and the refinement "
                     "apply it")
         if rejected:
+            gone = np.flatnonzero(~passed)
+            rejected_designs = dict(rejected_combo=combo[gone], rejected_values=values[gone],
+                                    rejected_verified=_rows(verified, gone))
             combo, values, f = combo[passed], values[passed], f[passed]
             g_keep, r_keep = _merge(front_f, f)
             combo, values, f = combo[r_keep], values[r_keep], f[r_keep]
@@ -1168,25 +1177,32 @@ def for_study(s: sweep.Setup, front_index: np.ndarray, front_f: np.ndarray,
     }
     return StudyRefinement(grid_index=front_index[g_keep], grid_f=front_f[g_keep],
                            combo=combo, values=values, f=f, verified=verified,
-                           summary=summary, sweep_front_f=front_f)
+                           summary=summary, sweep_front_f=front_f, **rejected_designs)
 
 
 def refined_rows(s: sweep.Setup, rr: StudyRefinement, vr=None) -> list[list[str]]:
     """pareto.csv rows of the refined designs, in sweep.design_rows' columns: the index is
     empty (off the grid), the design variables are the refined values in user units."""
+    return design_rows(s, rr.combo, rr.values, rr.verified if vr is not None else None)
+
+
+def design_rows(s: sweep.Setup, combo: np.ndarray, values: np.ndarray,
+                verified=None) -> list[list[str]]:
+    """sweep.design_rows' columns for off-grid designs (pair, (k_s, g1, g2) values), with the
+    time-domain columns from `verified` (row i ↔ design i) when given."""
     from . import model
     from ._types import TWO_PI
 
-    if rr.combo.size == 0:
+    if combo.size == 0:
         return []
-    metrics, g, status = design_metrics(s, rr.combo, rr.values)
+    metrics, g, status = design_metrics(s, combo, values)
     ds = s.space
     ff = format_float
     rows = []
-    for r in range(rr.combo.size):
-        c = ds.combos[rr.combo[r]]
+    for r in range(combo.size):
+        c = ds.combos[combo[r]]
         mt = metrics[r]
-        k_s, g1, g2 = rr.values[r]
+        k_s, g1, g2 = values[r]
         if ds.gain_mode == "targets":
             g1 = g1 / TWO_PI  # omega_c_hz
         rows.append([
@@ -1198,8 +1214,8 @@ def refined_rows(s: sweep.Setup, rr: StudyRefinement, vr=None) -> list[list[str]
             *[ff(x) if np.isfinite(x) else ("-inf" if x < 0 else "") for x in g[r]],
             model.describe_status(int(status[r])),
         ])
-    if vr is not None and rr.verified is not None:
-        cells = sweep._verify_cells(rr.verified, np.arange(rr.combo.size, dtype=np.int64))
+    if verified is not None:
+        cells = sweep._verify_cells(verified, np.arange(combo.size, dtype=np.int64))
         rows = [a + b for a, b in zip(rows, cells, strict=True)]
     return rows
 
@@ -1207,16 +1223,30 @@ def refined_rows(s: sweep.Setup, rr: StudyRefinement, vr=None) -> list[list[str]
 def write_pareto(path, s: sweep.Setup, rr: StudyRefinement, vr=None, block: int = 4096) -> None:
     """pareto.csv of the merged front: sweep.design_rows' columns plus `source` (grid or
     refined); grid rows first (by flat index), then refined rows (by objectives)."""
+    _write_sourced(path, s, rr.grid_index, refined_rows(s, rr, vr), vr, block)
+
+
+def write_rejected(path, s: sweep.Setup, rr: StudyRefinement, grid_index: np.ndarray, vr,
+                   block: int = 4096) -> None:
+    """time_domain_rejected.csv with [refine]: the closed-form front's grid designs
+    `grid_index` and the refined designs on the closed-form merged front that the time domain
+    rejected, in pareto.csv's columns (`source` included); grid rows first."""
+    rows = design_rows(s, rr.rejected_combo, rr.rejected_values, rr.rejected_verified) \
+        if rr.rejected_verified is not None else []
+    _write_sourced(path, s, grid_index, rows, vr, block)
+
+
+def _write_sourced(path, s: sweep.Setup, grid_index: np.ndarray, refined: list[list[str]], vr,
+                   block: int) -> None:
     import csv
 
-    header, _ = sweep.design_rows(s, rr.grid_index[:0], vr)
+    header, _ = sweep.design_rows(s, grid_index[:0], vr)
     with open(path, "w", newline="", encoding="utf-8") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow([*header, "source"])
-        for start in range(0, rr.grid_index.size, block):
+        for start in range(0, grid_index.size, block):
             w.writerows(row + ["grid"] for row in
-                        sweep.design_rows(s, rr.grid_index[start:start + block], vr)[1])
-        rows = refined_rows(s, rr, vr)
-        if rows and len(rows[0]) != len(header):
-            raise RuntimeError("refined pareto.csv rows do not match the grid columns")
-        w.writerows(row + ["refined"] for row in rows)
+                        sweep.design_rows(s, grid_index[start:start + block], vr)[1])
+        if refined and len(refined[0]) != len(header):
+            raise RuntimeError("refined rows do not match the grid columns")
+        w.writerows(row + ["refined"] for row in refined)

@@ -976,9 +976,13 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             refine.write_pareto(tmp / "pareto.csv", s, refined, vr)
         if vr is not None:
             # The closed-form front's designs the time domain rejected, with the reasons.
+            # With [refine], also the refined designs the time domain rejected (column source).
             rej = vr.index[~vr.passed]
-            _write_rows_csv(tmp / "time_domain_rejected.csv", s, rej[np.isin(rej, cf_front)],
-                            vr=vr)
+            rej = rej[np.isin(rej, cf_front)]
+            if refined is None:
+                _write_rows_csv(tmp / "time_domain_rejected.csv", s, rej, vr=vr)
+            else:
+                refine.write_rejected(tmp / "time_domain_rejected.csv", s, refined, rej, vr)
         if intervals is not None:
             (tmp / "ks_intervals.csv").write_text(_intervals_csv(intervals, s.rotary),
                                                   encoding="utf-8")

@@ -395,3 +395,24 @@ def test_refined_time_domain_rejections_are_counted(chosen_run):
     assert (rf["hint"] is not None) == (everything_failed
                                         and by.get("rollout_sampled_stability", 0) > rejected // 2)
     assert rf["dropped_on_recheck"] == 0  # same arithmetic in both kernels for this study
+
+
+def test_rejected_refined_designs_are_listed(chosen_run):
+    # time_domain_rejected.csv with [refine]: pareto.csv's columns (source included), the
+    # refined designs the time domain rejected after the grid's, as many as the summary
+    # counts, each failing by its own margins (per reason as counted), none in pareto.csv.
+    _, d, summary, header, rows = chosen_run
+    rf = summary["refinement"]
+    got_header, rejected = read(d / "a" / "time_domain_rejected.csv")
+    assert got_header == header
+    col = {n: i for i, n in enumerate(header)}
+    refined = [r for r in rejected if r[-1] == "refined"]
+    assert rejected == sorted(rejected, key=lambda r: r[-1] == "refined")  # grid rows first
+    assert len(refined) == rf["refined_rejected_by_time_domain"] > 0
+    for name, count in rf["refined_rejected_by_reason"].items():
+        assert sum(float(r[col[f"g_{name}"]]) > 0 for r in refined) == count
+    assert all(r[col["rollout_verdict"]].startswith("fail") and r[col["index"]] == ""
+               for r in refined)
+    design = [col[n] for n in ("motor", "transmission", "k_s_N_per_m", "omega_c_hz", "zeta_c")]
+    on_front = {tuple(r[j] for j in design) for r in rows}
+    assert not any(tuple(r[j] for j in design) in on_front for r in refined)

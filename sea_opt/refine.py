@@ -304,6 +304,22 @@ with copies of its first row, dropped after), so that one compiled program serve
 and every problem count of a study: no recompilation when the counts change."""
 
 
+MARGIN_SCALE = {"sampled_loop_stability": 10.0}
+"""Factors on margins inside the solver's Lagrangian only (the reported margins and the
+feasibility test are unscaled). The sampled-loop margin ρ − 1 spans 0.21 between its 5th and
+95th percentiles over biped-knee's grid with a 1 kHz [controller], the other margins 0.6 to
+55: unscaled, a penalty that holds the others barely resists the objectives' pull across
+the stability boundary. On that study at the defaults, 10 raised the final designs feasible
+from 33 % / 1 % (stages 1 / 2) to 71 % / 77 % and the refined front's hypervolume from
+0.771 to 0.797 (grid front 0.749; 100 and 1000 gave 0.788 and 0.789)."""
+
+
+def _margin_scale(constraint_names: tuple[str, ...]) -> tuple[float, ...] | None:
+    """MARGIN_SCALE over a study's constraints; None when every factor is 1."""
+    scale = tuple(MARGIN_SCALE.get(n, 1.0) for n in constraint_names)
+    return None if all(x == 1.0 for x in scale) else scale
+
+
 def _solve_key(settings: RefineSettings) -> tuple:
     """The settings the compiled solver depends on (not the scalarization counts)."""
     return (settings.rounds, settings.steps, float(settings.learning_rate),
@@ -313,7 +329,8 @@ def _solve_key(settings: RefineSettings) -> tuple:
 
 @functools.lru_cache(maxsize=8)
 def _solver(n_combos: int, targets: bool, names: tuple[str, ...], box: Box,
-            varying: tuple[int, ...], key: tuple, controller=None):
+            varying: tuple[int, ...], key: tuple, controller=None,
+            margin_scale: tuple[float, ...] | None = None):
     """jit(vmap(solve one scalarized problem, then evaluate its final design exactly)) for a
     given study shape and solver settings `key` (see `_solve_key`). The exact re-evaluation
     is fused into the same program (no second dispatch, no host round trip of the designs).
@@ -339,6 +356,8 @@ def _solver(n_combos: int, targets: bool, names: tuple[str, ...], box: Box,
             s = tau * jax.nn.logsumexp(w * (z - UTOPIA) / tau) + AUGMENT * jnp.sum(w * z)
             record = (values, f, feasible_of(g, status, f))
             g = jnp.where(jnp.isfinite(g), g, FINITE_FLOOR)
+            if margin_scale is not None:
+                g = g * jnp.asarray(margin_scale)
             return s, g + SAFETY, record
 
         def objective_and_margins(y):
@@ -701,7 +720,7 @@ def _stage(s: sweep.Setup, box: Box, varying: tuple[int, ...], settings: RefineS
     """Solve the problems `rows` in CHUNK-sized batches (one compiled program)."""
     ds = s.space
     solve = _solver(len(ds.combos), ds.gain_mode == "targets", s.objectives, box, varying,
-                    _solve_key(settings), s.controller)
+                    _solve_key(settings), s.controller, _margin_scale(s.constraint_names))
     arrays = _device_arrays(ds)
     n = rows[0].shape[0]
     outs = []

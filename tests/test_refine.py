@@ -416,6 +416,12 @@ def test_sampled_loop_margin_gradient_and_refinement(tmp_path):
     p.write_text(CONTROLLER_TEXT)
     s = sweep.setup(load_config(p), p)
     assert s.constraint_names[-1] == "sampled_loop_stability"
+    # the solver weighs that margin by MARGIN_SCALE (10), and no other; none without it
+    scale = refine._margin_scale(s.constraint_names)
+    assert scale[-1] == 10.0 and set(scale[:-1]) == {1.0}
+    p0 = tmp_path / "plain.toml"
+    p0.write_text(TEXT)
+    assert refine._margin_scale(sweep.setup(load_config(p0), p0).constraint_names) is None
     ds = s.space
     box = refine.Box.of(ds)
     arrays = space.device_arrays(ds)

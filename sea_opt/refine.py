@@ -276,8 +276,14 @@ def weights(count: int, k: int) -> np.ndarray:
     k ≥ 3: a simplex lattice of the smallest order with at least `count` points, thinned
     evenly to `count` (the vertices kept first).
     """
-    if not isinstance(count, int) or count < 1:
+    if not isinstance(count, int) or isinstance(count, bool) or count < 1:
         raise ValueError(f"count must be a whole number >= 1, got {count!r}")
+    return _weights(count, k).copy()
+
+
+@functools.lru_cache(maxsize=256)
+def _weights(count: int, k: int) -> np.ndarray:
+    """`weights`, cached: stage 2 asks for a count per pair at every call of `refine`."""
     if k == 1:
         return np.ones((count, 1))
     if k == 2:

@@ -230,10 +230,10 @@ LADDER = (
     refine.RefineSettings(scalarizations=16, focus_scalarizations=1536),
 )
 """Effort levels, smallest first; the fifth is the defaults (what a study's `[refine]` runs).
-All start from 8 of the study's k_s values (more for a pair with no feasible design among
-them) and none interpolates (`densify` 0: on biped-knee's three varying objectives
-interpolated designs cost more hypervolume per evaluation than more weights). Same rounds
-and steps: one compiled solver serves them all."""
+All start from the default start grid (8 of the study's k_s values and 3 values per gain,
+more for a pair with no feasible design among them) and none interpolates (`densify` 0: on
+biped-knee's three varying objectives interpolated designs cost more hypervolume per
+evaluation than more weights). Same rounds and steps: one compiled solver serves them all."""
 
 
 def _settings_dict(st: refine.RefineSettings) -> dict:

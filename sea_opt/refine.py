@@ -86,7 +86,8 @@ class RefineSettings:
     focus_scalarizations: weight vectors per pair in stage 2, on average, for the pairs that
         reach the front after stage 1 [-] (shared in proportion to each pair's part of the
         front, `focus_counts`); 0 skips stage 2
-    rounds: augmented-Lagrangian multiplier updates [-]
+    rounds: augmented-Lagrangian rounds [-]; between two rounds the multipliers and the
+        penalty are updated (rounds − 1 updates; 1 is a pure penalty)
     steps: adam steps per round [-]
     learning_rate: adam step size in the normalized box [-] (cosine-decayed to 1 % of it)
     penalty: initial μ [-]; penalty_growth: μ factor per round [-]
@@ -94,7 +95,7 @@ class RefineSettings:
     densify: designs interpolated (in the unit box) between neighbouring designs of one pair
         on the final front, per neighbour pair [-], each evaluated exactly once; 0 skips it
     start_k_s_count: k_s values of the grid refinement starts from, a subset of the study's
-        k_s grid [-]; 0 starts from the whole study grid. A coarse start spends fewer
+        k_s grid [-]; 0 takes all of them. A coarse start spends fewer
         evaluations before the first step (the solves then move k_s off the grid); a pair
         with no feasible design in it is started from more values (`start_grid`).
     start_gain_count: values of each gain the start grid takes from the study's [-]; 0
@@ -361,10 +362,10 @@ def _solver(n_combos: int, targets: bool, names: tuple[str, ...], box: Box,
             z = (f[vary] - ideal) / span
             s = tau * jax.nn.logsumexp(w * (z - UTOPIA) / tau) + AUGMENT * jnp.sum(w * z)
             record = (values, f, feasible_of(g, status, f))
-            g = jnp.where(jnp.isfinite(g), g, FINITE_FLOOR)
+            g = jnp.where(jnp.isfinite(g), g, FINITE_FLOOR) + SAFETY
             if margin_scale is not None:
-                g = g * jnp.asarray(margin_scale)
-            return s, g + SAFETY, record
+                g = g * jnp.asarray(margin_scale)  # still aims at every g ≤ −δ
+            return s, g, record
 
         def objective_and_margins(y):
             s, g, record = parts(y)
@@ -374,13 +375,13 @@ def _solver(n_combos: int, targets: bool, names: tuple[str, ...], box: Box,
             # L = s + Σ [max(0, λ + μ g)² − λ²] / (2μ); each step evaluates the design once:
             # value, margins and (by one vector-Jacobian product) the gradient of L.
             y, state, lam, mu = carry
-            (_, g), pullback, record = jax.vjp(objective_and_margins, y, has_aux=True)
+            (s, g), pullback, record = jax.vjp(objective_and_margins, y, has_aux=True)
             # A round ends where the next begins: λ ← max(0, λ + μ g) and μ ← growth μ from
             # the margins of the design the round ended on, which this step stands on.
             new_round = (i > 0) & (i % steps == 0)
             lam = jnp.where(new_round, jnp.maximum(0.0, lam + mu * g), lam)
             mu = jnp.where(new_round, mu * growth, mu)
-            (grad,) = pullback((jnp.ones_like(mu), jnp.maximum(0.0, lam + mu * g)))
+            (grad,) = pullback((jnp.ones_like(s), jnp.maximum(0.0, lam + mu * g)))
             upd, state = opt.update(grad, state, y)
             y = jnp.clip(optax.apply_updates(y, upd), 0.0, 1.0)
             return (y, state, lam, mu), record
@@ -479,7 +480,10 @@ def start_grid(s: sweep.Setup, settings: RefineSettings) -> GridResult:
     ds = s.space
     pairs, spent = screen_pairs(s)
     k_count, g_count = settings.start_k_s_count, settings.start_gain_count
-    parts_index, parts_f, parts_ok = [], [], []
+    # (empty first parts: a screen that keeps no pair gives an empty start grid)
+    parts_index = [np.empty(0, dtype=np.int64)]
+    parts_f = [np.empty((0, len(s.objectives)))]
+    parts_ok = [np.empty(0, dtype=bool)]
     seen = np.empty(0, dtype=np.int64)
     todo = pairs
     while todo.size:
@@ -815,10 +819,11 @@ def refine(s: sweep.Setup, settings: RefineSettings | None = None,
     front, started from what stage 1 found) → merged front.
     Each stage is a vmapped, jitted solve (CHUNK problems per call) whose final designs are
     re-evaluated exactly in the same program. `grid` may be passed when already computed (its
-    evaluations are counted either way); by default `start_grid(s, settings)`: the
-    study grid (or its k_s subset, `settings.start_k_s_count`) over the pairs that
-    `screen_pairs` keeps. The merged front holds every feasible design evaluated: grid
-    points, final designs, iterates and interpolated designs."""
+    evaluations are counted either way); by default `start_grid(s, settings)`: a sub-grid
+    of the study grid (`start_k_s_count` k_s values, `start_gain_count` values per gain,
+    widened for a pair with no feasible design) over the pairs that `screen_pairs` keeps.
+    The merged front holds every feasible design evaluated: grid points, final designs,
+    iterates and interpolated designs."""
     if settings is None:
         settings = RefineSettings()
     if not isinstance(settings, RefineSettings):

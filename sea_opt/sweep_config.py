@@ -364,10 +364,10 @@ REFINE_KEYS = {
     "scalarizations": Key((int,), 16, _whole(1), "a whole number >= 1",
                           "weight vectors per (motor, transmission) pair in stage 1 [-]"),
     "focus_scalarizations": Key((int,), 192, _whole(0), "a whole number >= 0",
-                                "weight vectors per pair on the front in stage 2 [-] "
-                                "(0 skips stage 2)"),
+                                "weight vectors per pair on the front in stage 2, on "
+                                "average, shared by front points [-] (0 skips stage 2)"),
     "rounds": Key((int,), 2, _whole(1), "a whole number >= 1",
-                  "augmented-Lagrangian multiplier updates [-]"),
+                  "augmented-Lagrangian rounds [-] (multipliers updated between rounds)"),
     "steps": Key((int,), 5, _whole(1), "a whole number >= 1", "adam steps per round [-]"),
     "learning_rate": Key(NUM, 0.03, _pos, "a positive number",
                          "adam step in the normalized box [-]"),

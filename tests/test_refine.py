@@ -447,3 +447,20 @@ def test_sampled_loop_margin_gradient_and_refinement(tmp_path):
     # every kept design is sampled-stable by the separately compiled kernel
     g, status, _, ok = refine.evaluate_designs(s, Cr, V)
     assert np.all(ok) and np.all(g[:, -1] <= 0)
+
+
+def test_screen_keeping_no_pair_gives_an_empty_refinement(tmp_path):
+    # A continuous-force limit above both leads' F_cont fails every pair: the start grid is
+    # empty (only the screen's evaluations are spent) and refinement returns an empty front.
+    p0 = tmp_path / "probe.toml"
+    p0.write_text(TEXT)
+    f_cont = sweep.setup(load_config(p0), p0).space.combo_arrays["F_cont"]
+    p = tmp_path / "none.toml"
+    p.write_text(SCREEN_TEXT.format(rms=2.0 * float(np.max(f_cont))))
+    s = sweep.setup(load_config(p), p)
+    assert refine.screen_pairs(s)[0].size == 0
+    start = refine.start_grid(s, refine.RefineSettings())
+    assert start.index.size == 0 and start.evaluations == len(s.space.combos)
+    r = refine.refine(s, refine.RefineSettings(scalarizations=2, focus_scalarizations=2))
+    assert r.front_f.shape == (0, len(s.objectives)) and r.stages == []
+    assert r.evaluations == len(s.space.combos)

@@ -317,8 +317,8 @@ feasibility test are unscaled). The sampled-loop margin ρ − 1 spans 0.21 betw
 95th percentiles over biped-knee's grid with a 1 kHz [controller], the other margins 0.6 to
 55: unscaled, a penalty that holds the others barely resists the objectives' pull across
 the stability boundary. On that study at the defaults, 10 raised the final designs feasible
-from 33 % / 1 % (stages 1 / 2) to 71 % / 77 % and the refined front's hypervolume from
-0.771 to 0.797 (grid front 0.749; 100 and 1000 gave 0.788 and 0.789)."""
+from 33 % / 1 % (stages 1 / 2) to 72 % / 78 % and the refined front's hypervolume from
+0.771 to 0.796 (grid front 0.749; 100 and 1000 gave 0.788 and 0.789)."""
 
 
 def _margin_scale(constraint_names: tuple[str, ...]) -> tuple[float, ...] | None:

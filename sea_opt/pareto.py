@@ -201,16 +201,22 @@ def _front_kd_sorted(F: np.ndarray, block: int) -> np.ndarray:
     return mask
 
 
+def _checked_objectives(F, ok_columns, expected: str) -> np.ndarray:
+    """F as a float64 (n × k) array, k accepted by `ok_columns`, every value finite."""
+    F = np.asarray(F, dtype=np.float64)
+    if F.ndim != 2 or not ok_columns(F.shape[1]):
+        raise ValueError(f"objectives must be {expected}, got shape {F.shape}")
+    if F.shape[0] and not np.all(np.isfinite(F)):
+        raise ValueError("objectives must be finite (flag invalid candidates before filtering)")
+    return F
+
+
 def non_dominated(F: np.ndarray, block: int = 64) -> np.ndarray:
     """Boolean mask of the non-dominated rows of F (n × k, minimization, finite values)."""
-    F = np.asarray(F, dtype=np.float64)
-    if F.ndim != 2 or F.shape[1] < 1:
-        raise ValueError(f"objectives must be a 2-d array (n, k), got shape {F.shape}")
+    F = _checked_objectives(F, lambda k: k >= 1, "a 2-d array (n, k)")
     n, k = F.shape
     if n == 0:
         return np.zeros(0, dtype=bool)
-    if not np.all(np.isfinite(F)):
-        raise ValueError("objectives must be finite (flag invalid candidates before filtering)")
     if k == 1:
         return F[:, 0] == F[:, 0].min()
     if k == 2:
@@ -434,14 +440,10 @@ def non_dominated_fast(F: np.ndarray) -> np.ndarray:
     actuator mass of a study) leads, and log₂ L cross-level passes are added:
     O(n log² n · log L).
     """
-    F = np.asarray(F, dtype=np.float64)
-    if F.ndim != 2 or F.shape[1] not in (3, 4):
-        raise ValueError(f"objectives must be an (n, 3) or (n, 4) array, got shape {F.shape}")
+    F = _checked_objectives(F, lambda k: k in (3, 4), "an (n, 3) or (n, 4) array")
     n, k = F.shape
     if n == 0:
         return np.zeros(0, dtype=bool)
-    if not np.all(np.isfinite(F)):
-        raise ValueError("objectives must be finite (flag invalid candidates before filtering)")
     # Rows the equal-weight champion dominates are dominated; every non-dominated row
     # survives this O(n k) pass, so the front of the survivors is the front.
     alive = _first_cull(F)

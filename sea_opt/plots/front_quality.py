@@ -25,6 +25,21 @@ def _style(label: str) -> tuple[str, str]:
     return "#2ca02c", "-"
 
 
+def _panel(ax, curves, xlabel: str, title: str, ylim, reference_label: str | None = None):
+    """One hypervolume panel: the curves, the reference (100 %) and 99.5 % lines, log x axis
+    (the lines are labelled only where `reference_label` is given: one legend serves all)."""
+    _draw(ax, curves)
+    ax.axhline(100.0, color="k", linewidth=0.8, linestyle="--", label=reference_label)
+    ax.axhline(99.5, color="k", linewidth=0.6, linestyle=":",
+               label="99.5 % target" if reference_label else None)
+    ax.set_xscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("hypervolume [% of the reference front's]")
+    ax.set_title(title, fontsize=10)
+    ax.set_ylim(*ylim)
+    ax.grid(True, which="both", alpha=0.3)
+
+
 def _draw(ax, curves: dict, scale: float = 100.0) -> None:
     for label, (x, y) in curves.items():
         color, style = _style(label)
@@ -45,28 +60,13 @@ def hypervolume_figure(path: Path, study: str, curves: dict[str, tuple[list, lis
     zoom = (96.0, max(100.8, 100.0 * hi + 0.2))
     for ax, ylim, title in ((axes[0], (max(0.0, 100.0 * lo - 2.0), zoom[1]), "whole range"),
                             (axes[1], zoom, "zoom: 96 % and above")):
-        _draw(ax, curves)
-        ax.axhline(100.0, color="k", linewidth=0.8, linestyle="--",
-                   label=f"reference grid ({reference_evaluations:.3g} evaluations, "
-                         f"HV {reference_hv:.4f})")
-        ax.axhline(99.5, color="k", linewidth=0.6, linestyle=":", label="99.5 % target")
-        ax.set_xscale("log")
-        ax.set_xlabel("candidate evaluations (log scale)")
-        ax.set_ylabel("hypervolume [% of the reference front's]")
-        ax.set_title(f"{study}: hypervolume against evaluations ({title})", fontsize=10)
-        ax.set_ylim(*ylim)
-        ax.grid(True, which="both", alpha=0.3)
+        _panel(ax, curves, "candidate evaluations (log scale)",
+               f"{study}: hypervolume against evaluations ({title})", ylim,
+               reference_label=f"reference grid ({reference_evaluations:.3g} evaluations, "
+                               f"HV {reference_hv:.4f})")
     if seconds:
-        ax = axes[2]
-        _draw(ax, seconds)
-        ax.axhline(100.0, color="k", linewidth=0.8, linestyle="--")
-        ax.axhline(99.5, color="k", linewidth=0.6, linestyle=":")
-        ax.set_xscale("log")
-        ax.set_xlabel("wall-clock [s] (log scale; refined: warm, start grid included)")
-        ax.set_ylabel("hypervolume [% of the reference front's]")
-        ax.set_title(f"{study}: hypervolume against wall-clock (zoom)", fontsize=10)
-        ax.set_ylim(*zoom)
-        ax.grid(True, which="both", alpha=0.3)
+        _panel(axes[2], seconds, "wall-clock [s] (log scale; refined: warm, start grid included)",
+               f"{study}: hypervolume against wall-clock (zoom)", zoom)
     handles, labels = axes[1].get_legend_handles_labels()
     fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=8)
     fig.savefig(path, dpi=110)

@@ -1030,13 +1030,15 @@ def verify_designs(s: sweep.Setup, vs, combo: np.ndarray, values: np.ndarray):
     n = int(combo.size)
     cols = verify.plant_columns(s, combo, values[:, 0], values[:, 1], values[:, 2])
     keys = (ds.size + np.arange(n, dtype=np.int64)).astype(np.uint32)
-    roll, radius, _ = verify.rollout_columns(vs, cols, keys)
-    G, met = verify.margins_and_metrics(vs, roll, radius, cols)
-    return verify.VerifyResult(mode="refined", index=np.arange(n, dtype=np.int64), metrics=met,
-                               margins=G, constraint_names=vs.constraint_names,
+    st = verify.screen_and_confirm(vs, cols, keys)
+    G = st["G"]
+    return verify.VerifyResult(mode="refined", index=np.arange(n, dtype=np.int64),
+                               metrics=st["met"], margins=G,
+                               constraint_names=vs.constraint_names,
                                passed=np.all(G <= 0, axis=1), settings=vs,
                                timings={"refine_verify_s": time.perf_counter() - t0},
-                               noise_keys=keys)
+                               confirmed=st["confirmed"], marginal=st["marginal"],
+                               screen_error_max=st["screen_error_max"], noise_keys=keys)
 
 
 def _rows(vr, rows: np.ndarray):
@@ -1046,6 +1048,8 @@ def _rows(vr, rows: np.ndarray):
     return replace(vr, index=np.arange(rows.size, dtype=np.int64),
                    metrics={k: np.asarray(v)[rows] for k, v in vr.metrics.items()},
                    margins=vr.margins[rows], passed=vr.passed[rows],
+                   confirmed=None if vr.confirmed is None else vr.confirmed[rows],
+                   marginal=None if vr.marginal is None else vr.marginal[rows],
                    noise_keys=None if vr.noise_keys is None else vr.noise_keys[rows])
 
 

@@ -154,7 +154,8 @@ class Friction:
 
 
 @partial(jax.tree_util.register_dataclass, data_fields=[],
-         meta_fields=["noise_std_N", "quantization_N", "encoder_resolution_m"])
+         meta_fields=["noise_std_N", "quantization_N", "encoder_resolution_m",
+                      "random_quantizer_phase"])
 @dataclass(frozen=True)
 class Sensor:
     """The force sensor the controller reads (static).
@@ -163,15 +164,23 @@ class Sensor:
     quantization_N: force quantization step [N]; 0 = none (Table I's 2.5 N minimum resolvable
         force is the kind of figure this models)
     encoder_resolution_m: x_m encoder step for logs [m]; 0 = exact x_m
+    random_quantizer_phase: where the quantizer's steps sit relative to zero force is drawn
+        per run from the run's key (an offset o uniform in [−q/2, q/2), reading
+        q·round((F + o)/q) − o); False: steps at multiples of q. With it, a metric that
+        quantization makes chaotic can be averaged over runs (sea_opt.verify does).
     """
 
     noise_std_N: float = 0.0
     quantization_N: float = 0.0
     encoder_resolution_m: float = 0.0
+    random_quantizer_phase: bool = False
 
     def __post_init__(self) -> None:
         for name in ("noise_std_N", "quantization_N", "encoder_resolution_m"):
             _finite("Sensor", name, getattr(self, name), lower=0.0)
+        if not isinstance(self.random_quantizer_phase, bool):
+            raise ValueError("Sensor.random_quantizer_phase must be True or False, "
+                             f"got {self.random_quantizer_phase!r}")
 
 
 @partial(jax.tree_util.register_dataclass, data_fields=["spring_travel_m"],
@@ -262,6 +271,9 @@ candidate, so on CPU it is bound by latency, not arithmetic: 16-wide (AVX-512) v
 twice the candidates through each chain of 8-wide ones, about 1.5-2x the throughput where the
 processor has them (without AVX-512 the code generator falls back to what it has). Other
 backends ignore the option."""
+
+_UNROLL_MAX = 8
+"""Sub-steps per control period written out in the compiled program; more run in a loop."""
 
 STATUS_SAMPLED_UNSTABLE = 1 << 9
 """The linear sampled loop (ZOH plant, delay, filtered derivative) has a pole on or outside the
@@ -597,6 +609,10 @@ def rollout_one(plant: Plant, gains: Gains, scenario: Scenario, controller: Cont
     f_alpha = c(tau / (tau + T))
     f_beta = K_d / c(tau + T)
     seed = _noise_seed(key) if sensor.noise_std_N > 0 else None
+    q_offset = c(0.0)
+    if sensor.quantization_N > 0 and sensor.random_quantizer_phase:
+        phase_bits = _mix32(_noise_seed(jax.random.fold_in(key, 0x51A5E))[0])
+        q_offset = c(sensor.quantization_N) * (phase_bits.astype(dtype) / 4294967296.0 - 0.5)
 
     def limit(v):
         """eq 12: the force the motor can give at speed v [N]."""
@@ -656,7 +672,7 @@ def rollout_one(plant: Plant, gains: Gains, scenario: Scenario, controller: Cont
                                 lambda: pair)
         if sensor.quantization_N > 0:
             q = c(sensor.quantization_N)
-            meas = q * jnp.round(meas / q)
+            meas = q * jnp.round((meas + q_offset) / q) - q_offset
         meas = jax.lax.optimization_barrier(meas)
         e = f_d - meas
         deriv = f_alpha * deriv + f_beta * (e - e_prev)
@@ -704,18 +720,32 @@ def rollout_one(plant: Plant, gains: Gains, scenario: Scenario, controller: Cont
             t_out = jnp.where(jnp.abs(y - 1.0) > 0.02, t, t_out)
             y_prev = y
 
-        # Plant between samples: `substeps` sub-steps, unrolled.
+        # Plant between samples: `substeps` sub-steps, unrolled up to _UNROLL_MAX (a loop
+        # beyond: compile time grows with the unrolled length).
         x_new, v_new = x, v
-        if moves_load:
-            t_sub = [t + c(j * h) for j in range(n_sub + 1)]
-            loads = [scenario.signals(tj)[1:] for tj in t_sub]
+        zero = jnp.zeros((), dtype)
+        if n_sub <= _UNROLL_MAX:
+            if moves_load:
+                t_sub = [t + c(j * h) for j in range(n_sub + 1)]
+                loads = [scenario.signals(tj)[1:] for tj in t_sub]
+            else:
+                loads = [(zero, zero)] * (n_sub + 1)
+            for j in range(n_sub):
+                x_new, v_new, over = substep(x_new, v_new, cmd, loads[j][0], loads[j + 1][0],
+                                             loads[j + 1][1])
+                hit = hit | over
         else:
-            zero = jnp.zeros((), dtype)
-            loads = [(zero, zero)] * (n_sub + 1)
-        for j in range(n_sub):
-            x_new, v_new, over = substep(x_new, v_new, cmd, loads[j][0], loads[j + 1][0],
-                                         loads[j + 1][1])
-            hit = hit | over
+            def sub_body(j, state):
+                xs, vs_, hs = state
+                if moves_load:
+                    xl0 = scenario.signals(t + j.astype(dtype) * c(h))[1]
+                    xl1, vl1 = scenario.signals(t + (j + 1).astype(dtype) * c(h))[1:]
+                else:
+                    xl0 = xl1 = vl1 = zero
+                xs, vs_, over = substep(xs, vs_, cmd, xl0, xl1, vl1)
+                return xs, vs_, hs | over
+
+            x_new, v_new, hit = jax.lax.fori_loop(0, n_sub, sub_body, (x_new, v_new, hit))
         z_new = _pack_state(x_new, v_new, hit)
 
         acc = (peak_f, peak_v, sat_n, sum_e2, max_e, proj_s, proj_c,

@@ -791,6 +791,7 @@ def _verify_columns(s: Setup, vr) -> list[str]:
              "sine_lfb_closed_form": f"closed_form_lfb_amplitude_{f}",
              "static_error": f"rollout_static_error_{f}",
              "static_error_closed_form": f"closed_form_static_error_{f}",
+             "static_error_spread": f"rollout_static_error_spread_{f}",
              "impedance": f"rollout_impedance_{k}"}
     return ([names[m] for m in names] + [f"g_{n}" for n in vr.constraint_names]
             + ["rollout_status", "rollout_verdict"])
@@ -809,8 +810,13 @@ def _verify_cells(vr, index: np.ndarray) -> list[list[str]]:
         cells = [_cell(vr.metrics[k][p]) for k in keys] + [_cell(x) for x in vr.margins[p]]
         failed = [n for n, x in zip(vr.constraint_names, vr.margins[p], strict=True)
                   if not x <= 0]
-        rows.append(cells + [describe_status(int(vr.metrics["status"][p])),
-                             "pass" if not failed else "fail: " + " ".join(failed)])
+        verdict = "pass" if not failed else "fail: " + " ".join(failed)
+        if vr.marginal is not None and vr.marginal[p].any():
+            near = [n for n, m in zip(vr.constraint_names, vr.marginal[p], strict=True) if m]
+            verdict += " (marginal: " + " ".join(near) + ")"
+        if vr.confirmed is not None and not vr.confirmed[p]:
+            verdict += " (screened)"
+        rows.append(cells + [describe_status(int(vr.metrics["status"][p])), verdict])
     return rows
 
 

@@ -310,7 +310,16 @@ def verify_keys(rotary: bool) -> dict[str, Key]:
                                     "derivative filter cutoff [Hz] (default [controller] "
                                     "or inf)"),
         "substeps": Key((int,), 4, lambda v: v >= 1, "a whole number >= 1",
-                        "plant integration steps per control period"),
+                        "plant integration steps per control period of the float32 screen"),
+        "reference_substeps": Key((int,), 32, lambda v: v >= 1, "a whole number >= 1",
+                                  "plant integration steps per control period of the float64 "
+                                  "confirmation of every reported verdict"),
+        "reference_runs": Key((int,), 8, lambda v: v >= 1, "a whole number >= 1",
+                              "confirmation runs per design (sensor quantizer phase and noise "
+                              "drawn per run); metrics are their mean"),
+        "screen_band": Key(NUM, 0.5, _nonneg, "a non-negative number",
+                           "a screened margin above -screen_band (value above "
+                           "(1 - screen_band) x limit) sends the design to confirmation"),
         f"noise_std_{f}": Key(NUM, 0.0, _nonneg, "a non-negative number",
                               f"force sensor noise standard deviation [{f}]"),
         f"quantization_{f}": Key(NUM, 0.0, _nonneg, "a non-negative number",

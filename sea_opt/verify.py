@@ -64,7 +64,7 @@ CONSTRAINTS_BY_SCENARIO = {
 METRIC_COLUMNS = ("sampled_radius", "step_overshoot", "step_rise_time_s", "step_settling_time_s",
                   "sine_amplitude", "sine_saturation_ratio", "sine_held_amplitude",
                   "sine_lfb_closed_form", "static_error", "static_error_closed_form",
-                  "impedance", "status")
+                  "static_error_spread", "impedance", "status")
 """Per-design rollout metrics (force in N or N m; impedance in N/m or N m/rad)."""
 
 
@@ -93,6 +93,12 @@ class VerifySettings:
     objectives: tuple[str, ...] = ()
     """Rollout metrics (sweep_config.VERIFY_OBJECTIVES) added to the verified front's
     objectives."""
+    reference_substeps: int = 32
+    """Sub-steps per control period of the float64 confirmation (sea_opt.confirm)."""
+    reference_runs: int = 8
+    """Confirmation runs per design (sensor quantizer phase and noise drawn per run)."""
+    screen_band: float = 0.5
+    """A screened margin above −screen_band sends the design to confirmation."""
 
     @property
     def constraint_names(self) -> tuple[str, ...]:
@@ -107,6 +113,8 @@ class VerifySettings:
         c, f, se = self.controller, self.friction, self.sensor
         return {"sample_rate_hz": c.sample_rate_hz, "delay_samples": c.delay_samples,
                 "derivative_cutoff_hz": c.derivative_cutoff_hz, "substeps": c.substeps,
+                "reference_substeps": self.reference_substeps,
+                "reference_runs": self.reference_runs, "screen_band": self.screen_band,
                 "stiction": float(f.stiction_N), "coulomb": float(f.coulomb_N),
                 "noise_std": se.noise_std_N, "quantization": se.quantization_N,
                 "seed": self.seed, "scenarios": list(self.scenarios),
@@ -203,7 +211,9 @@ def settings(c: dict, path, rotary: bool, req: model.Requirements, lim) -> Verif
         step_settling_time_max_s=v["step_settling_time_max_s"],
         sine_amplitude_error_max=v["sine_amplitude_error_max"],
         static_error_max=float(lim.stiction_error_max), impedance_max=float(lim.impedance_max),
-        spring_travel=float(lim.travel), objectives=tuple(v["objectives"]))
+        spring_travel=float(lim.travel), objectives=tuple(v["objectives"]),
+        reference_substeps=v["reference_substeps"], reference_runs=v["reference_runs"],
+        screen_band=float(v["screen_band"]))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -357,6 +367,13 @@ class VerifyResult:
     passed: np.ndarray
     settings: VerifySettings
     timings: dict[str, float]
+    confirmed: np.ndarray | None = None
+    """Per row: the metrics and verdict are the float64 confirmation's (sea_opt.confirm);
+    False: the screen's (a design it put clearly inside every limit)."""
+    marginal: np.ndarray | None = None
+    """(rows × margins) True where a confirmed margin lies within two standard errors of 0."""
+    screen_error_max: np.ndarray | None = None
+    """Per margin: largest |g_screen − g_confirmed| over the confirmed designs."""
     noise_keys: np.ndarray | None = None
     """Sensor-noise key of each row (noise seeded by fold_in(seed, key)); None: the flat
     grid indices `index` are the keys (grid designs). Off-grid designs carry theirs here."""
@@ -391,18 +408,22 @@ def run_rollouts(s, vs: VerifySettings, index: np.ndarray, keep_trajectory: bool
 
 
 def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
-                    keep_trajectory: bool = False):
-    """The [verify] scenarios of designs given as `plant_columns` (float32 rollouts in padded
+                    keep_trajectory: bool = False, *, controller: Controller | None = None,
+                    dtype=np.float32, scenarios: tuple[str, ...] | None = None,
+                    sensor: Sensor | None = None):
+    """The [verify] scenarios of designs given as `plant_columns` (rollouts in `dtype`, padded
     batches of vs.chunk_size; design i's sensor noise seeded by fold_in(seed, keys[i])).
+    `controller`, `scenarios` and `sensor` default to the settings' own.
 
     Returns (dict scenario → metric name → array, spectral radius, trajectories)."""
-    f32 = np.float32
-    plant = Plant(**{k: np.asarray(cols[k], f32) for k in ("m_m", "b_m", "k_s", "F_sat",
-                                                            "V_sat")})
-    gains = model.Gains(K_p=np.asarray(cols["K_p"], f32), K_d=np.asarray(cols["K_d"], f32))
+    controller = controller or vs.controller
+    sensor = sensor or vs.sensor
+    plant = Plant(**{k: np.asarray(cols[k], dtype) for k in ("m_m", "b_m", "k_s", "F_sat",
+                                                              "V_sat")})
+    gains = model.Gains(K_p=np.asarray(cols["K_p"], dtype), K_d=np.asarray(cols["K_d"], dtype))
     n = keys.size
     chunk = n if keep_trajectory else min(vs.chunk_size, max(n, 1))
-    limits = Limits(saturation=True, spring_travel_m=jnp.asarray(f32(vs.spring_travel)))
+    limits = Limits(saturation=True, spring_travel_m=jnp.asarray(dtype(vs.spring_travel)))
     out: dict[str, dict] = {}
     trajs: dict[str, object] = {}
     radius = []
@@ -413,12 +434,12 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
         p = jax.tree_util.tree_map(lambda x, sl=sl: x[sl], plant)  # numpy: no device ops
         g = jax.tree_util.tree_map(lambda x, sl=sl: x[sl], gains)
         batches.append((m, p, g, keys[sl]))
-        radius.append(np.asarray(_radius(p, g, vs.controller))[:m])
-    for name in vs.scenarios:
+        radius.append(np.asarray(_radius(p, g, controller))[:m])
+    for name in (vs.scenarios if scenarios is None else scenarios):
         parts = []
         for m, p, g, k in batches:
-            met, traj = _rollouts(p, g, k, vs.seed, _scenario(vs, name), vs.controller,
-                                  _friction(vs, name), vs.sensor, limits,
+            met, traj = _rollouts(p, g, k, vs.seed, _scenario(vs, name), controller,
+                                  _friction(vs, name), sensor, limits,
                                   keep_trajectory=keep_trajectory)
             met = jax.device_get(met)
             parts.append({f: np.asarray(getattr(met, f))[:m] for f in
@@ -493,21 +514,71 @@ def margins_and_metrics(vs: VerifySettings, roll: dict, radius: np.ndarray, cols
     return G, met
 
 
+def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
+                       front_rows=None) -> dict:
+    """Screen designs (float32, vs.controller.substeps), confirm those near or past a limit
+    (sea_opt.confirm), then confirm `front_rows(G, metrics, passed)` (rows of the front the
+    merged result gives) until the front holds confirmed designs only.
+
+    Returns sea_opt.confirm.merge's state plus "radius" and "timings"."""
+    import time
+
+    from . import confirm
+
+    t0 = time.perf_counter()
+    roll, radius, _ = rollout_columns(vs, cols, keys)
+    G_s, met_s = margins_and_metrics(vs, roll, radius, cols)
+    t1 = time.perf_counter()
+
+    def run(rows, state):
+        sub = {k: np.asarray(v)[rows] for k, v in cols.items()}
+        conf = confirm.confirm_columns(vs, sub, keys[rows])
+        return confirm.merge(vs, G_s, met_s, rows, conf, state)
+
+    state = run(np.flatnonzero(confirm.needs_confirmation(vs, G_s)), None)
+    for _ in range(G_s.shape[0] + 1):
+        if front_rows is None:
+            break
+        passed = np.all(state["G"] <= 0, axis=1)
+        rows = np.asarray(front_rows(state["G"], state["met"], passed), dtype=np.int64)
+        rows = rows[~state["confirmed"][rows]]
+        if rows.size == 0:
+            break
+        state = run(rows, state)
+    state["timings"] = {"verify_screen_s": t1 - t0,
+                        "verify_confirm_s": time.perf_counter() - t1}
+    state["radius"] = radius
+    return state
+
+
 def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
            front_index: np.ndarray) -> VerifyResult:
-    """Select the designs, roll them out, and return their metrics, margins and verdicts."""
+    """Select the designs, screen and confirm their rollouts (sea_opt.confirm), and return
+    their metrics, margins and verdicts."""
     import time
 
     t0 = time.perf_counter()
     index, mode = select(s, vs, feasible_index, front_index)
     t1 = time.perf_counter()
-    roll, radius, cols, _ = run_rollouts(s, vs, index)
-    G, met = margins_and_metrics(vs, roll, radius, cols)
-    passed = np.all(G <= 0, axis=1)
+    cols = _plants(s, index)
+    keys = np.asarray(index, dtype=np.int64).astype(np.uint32)
+
+    def front_rows(G, met, passed):
+        vr = VerifyResult(mode=mode, index=index, metrics=met, margins=G,
+                          constraint_names=vs.constraint_names, passed=passed, settings=vs,
+                          timings={})
+        front, _ = verified_front(s, vr)
+        return vr.lookup(front)
+
+    st = screen_and_confirm(vs, cols, keys, front_rows)
+    G = st["G"]
     t2 = time.perf_counter()
-    return VerifyResult(mode=mode, index=index, metrics=met, margins=G,
-                        constraint_names=vs.constraint_names, passed=passed, settings=vs,
-                        timings={"verify_select_s": t1 - t0, "verify_rollouts_s": t2 - t1})
+    return VerifyResult(mode=mode, index=index, metrics=st["met"], margins=G,
+                        constraint_names=vs.constraint_names, passed=np.all(G <= 0, axis=1),
+                        settings=vs, confirmed=st["confirmed"], marginal=st["marginal"],
+                        screen_error_max=st["screen_error_max"],
+                        timings={"verify_select_s": t1 - t0, "verify_rollouts_s": t2 - t1,
+                                 **st["timings"]})
 
 
 def objective_values(vr: VerifyResult, rows: np.ndarray) -> np.ndarray:
@@ -662,5 +733,34 @@ def summary(s, vr: VerifyResult, cf_front_index: np.ndarray, front_index: np.nda
                           "together (hypervolume: over objectives.names)")
                        + ("" if vr.mode == "all" else
                           "; in neighbourhood mode it is the front of the verified designs only")),
+        "confirmation": _confirmation_summary(vr),
         "timings": vr.timings,
+    }
+
+
+def _confirmation_summary(vr: VerifyResult) -> dict:
+    """How the reported verdicts were confirmed (sea_opt.confirm) and what the screen missed."""
+    vs = vr.settings
+    if vr.confirmed is None:
+        return {}
+    err = {n: float(x) for n, x in zip(vr.constraint_names, vr.screen_error_max, strict=True)}
+    over = [n for n, x in err.items() if x > vs.screen_band]
+    marg = vr.marginal.any(axis=1) if vr.marginal is not None else np.zeros(vr.index.size, bool)
+    return {
+        "confirmed": int(vr.confirmed.sum()), "screened_only": int((~vr.confirmed).sum()),
+        "marginal": int(marg.sum()),
+        "marginal_passed": int((marg & vr.passed).sum()),
+        "marginal_by_margin": {n: int(vr.marginal[:, j].sum())
+                               for j, n in enumerate(vr.constraint_names)
+                               if vr.marginal is not None and vr.marginal[:, j].any()},
+        "screen_margin_error_max": err,
+        "screen_band": vs.screen_band,
+        "screen_band_holds": not over or int((~vr.confirmed).sum()) == 0,
+        "note": ("every reported metric and verdict is the float64 confirmation's "
+                 f"({vs.reference_substeps} sub-steps per period, mean of "
+                 f"{vs.reference_runs} runs over the sensor quantizer phase and noise) except "
+                 "for designs the float32 screen put clearly inside every limit (margin below "
+                 f"-{vs.screen_band:g}); marginal: a margin within two standard errors of 0"
+                 + ("" if not over else "; WARNING: the screen's margin error exceeded the "
+                    "band for " + ", ".join(over) + ": a screened-only design may be misjudged")),
     }

@@ -163,7 +163,7 @@ def test_study_rejects_for_time_domain_reasons_and_is_deterministic(tmp_path):
     assert len(rejected) == t["closed_form_front_rejected"] + 1
     assert all(",fail: " in r for r in rejected[1:])
     verdicts = [r.rsplit(",", 1)[1] for r in a.decode().splitlines()[1:]]
-    assert verdicts and all(v == "pass" for v in verdicts)  # the front passes both stages
+    assert verdicts and all(v.startswith("pass") for v in verdicts)  # front passes both stages
 
 
 def test_rollout_objectives_front_matches_brute_force(tmp_path):

@@ -90,6 +90,15 @@ def no_load_speed(c: Candidate, lim: Limits) -> Array:
     return jnp.where(lim.task_speed > 0, lim.task_speed / c.plant.V_sat - 1.0, -jnp.inf)
 
 
+def force_at_speed(c: Candidate, lim: Limits) -> Array:
+    """F_peak / (F_sat (1 − v_task/V_sat)) − 1: the peak force is deliverable at the task
+    speed under eq 12's torque-speed line (+inf at or past the no-load speed). Set by
+    peak_force and task_speed together; −inf when either is unset."""
+    avail = c.plant.F_sat * (1.0 - lim.task_speed / c.plant.V_sat)
+    g = jnp.where(avail > 0, lim.peak_force / jnp.where(avail > 0, avail, 1.0) - 1.0, jnp.inf)
+    return jnp.where((lim.peak_force > 0) & (lim.task_speed > 0), g, -jnp.inf)
+
+
 def continuous_force(c: Candidate, lim: Limits) -> Array:
     """F_rms/F_cont − 1: thermal limit (continuous torque through the transmission)."""
     return jnp.where(lim.rms_force > 0, lim.rms_force / c.continuous_force - 1.0, -jnp.inf)
@@ -126,6 +135,7 @@ CONSTRAINTS: dict[str, Callable[[Candidate, Limits], Array]] = {
     "impedance": impedance,
     "peak_force": peak_force,
     "no_load_speed": no_load_speed,
+    "force_at_speed": force_at_speed,
     "continuous_force": continuous_force,
     "spring_travel": spring_travel,
     "proportional_gain": proportional_gain,
@@ -147,8 +157,8 @@ INTERVAL_BOUNDS = ("large_force_bandwidth", "spring_travel", "stiction", "impeda
                    "proportional_gain")
 """k_s-dependent bounds: the first two are lower bounds, the last three upper bounds."""
 
-FIXED_CHECKS = ("peak_force", "no_load_speed", "continuous_force", "derivative_gain",
-                "damping")
+FIXED_CHECKS = ("peak_force", "no_load_speed", "force_at_speed", "continuous_force",
+                "derivative_gain", "damping")
 """Constraints that do not depend on k_s when gains come from (ω_c, ζ_c): all or nothing."""
 
 

@@ -423,7 +423,7 @@ class GridResult:
 
 
 PAIR_ONLY_CONSTRAINTS = {"peak_force": "peak_force", "no_load_speed": "task_speed",
-                         "continuous_force": "rms_force"}
+                         "force_at_speed": "task_speed", "continuous_force": "rms_force"}
 """Constraints that depend on the (motor, transmission) pair only (F_sat, V_sat and the
 continuous force), not on k_s or the gains (sea_opt.constraints), and the Limits field
 that sets each (0: unset, the margin is −inf and never binds)."""

@@ -104,6 +104,8 @@ def test_margins_against_closed_forms():
     g = dict(zip(constraints.CONSTRAINTS, np.asarray(constraints.margins(c, lim)), strict=True))
     assert g["peak_force"] == pytest.approx(1000 / 1350 - 1, rel=1e-14)
     assert g["no_load_speed"] == pytest.approx(0.2 / 0.25 - 1, rel=1e-14)
+    # Force at speed by hand: eq 12 leaves 1350 (1 - 0.2/0.25) = 270 N at 0.2 m/s.
+    assert g["force_at_speed"] == pytest.approx(1000 / 270 - 1, rel=1e-12)
     assert g["continuous_force"] == pytest.approx(750 / 700 - 1, rel=1e-14)
     assert g["spring_travel"] == pytest.approx(1000 / 315e3 / 0.01 - 1, rel=1e-13)
     assert g["damping"] == pytest.approx(0.7 - 0.6, rel=1e-12)  # zeta_c = 0.7 exactly (eq 20)
@@ -116,5 +118,13 @@ def test_unset_limits_never_bind():
     g = np.asarray(constraints.margins(_candidate(315e3), limits()))
     names = list(constraints.CONSTRAINTS)
     for n in ("large_force_bandwidth", "stiction", "impedance", "peak_force", "no_load_speed",
-              "continuous_force", "spring_travel"):
+              "force_at_speed", "continuous_force", "spring_travel"):
         assert g[names.index(n)] == -np.inf
+
+
+def test_force_at_speed_is_infinite_past_the_no_load_speed():
+    """At or past V_sat eq 12 leaves no force: the margin is +inf, never a finite pass."""
+    lim = limits(peak_force=100.0, task_speed=0.3)
+    g = dict(zip(constraints.CONSTRAINTS, np.asarray(
+        constraints.margins(_candidate(315e3), lim)), strict=True))
+    assert g["force_at_speed"] == np.inf

@@ -75,7 +75,9 @@ def confirm_columns(vs, cols: dict[str, np.ndarray], keys: np.ndarray) -> dict:
     rep = {k: np.repeat(np.asarray(v), runs) for k, v in cols.items()}
     ctl = dataclasses.replace(vs.controller, substeps=vs.reference_substeps)
     sensor = dataclasses.replace(vs.sensor,
-                                 random_quantizer_phase=vs.sensor.quantization_N > 0)
+                                 random_quantizer_phase=(vs.sensor.quantization_N > 0
+                                                         or vs.sensor.deflection_resolution_m
+                                                         > 0))
     roll, radius, _ = verify.rollout_columns(vs, rep, reference_keys(keys, runs),
                                              controller=ctl, dtype=np.float64, sensor=sensor)
     radius = np.asarray(radius).reshape(n, runs)[:, 0]  # the linear loop: the same every run

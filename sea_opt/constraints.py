@@ -35,6 +35,7 @@ class Limits:
     rms_force [N]: task RMS force, against the continuous force F_cont
     travel [m]: spring deflection allowed at the task peak force
     zeta_min, zeta_max [-]: closed-loop damping range
+    force_at_speed [-]: 1 to require the peak force at the task speed, 0 not to
     """
 
     omega_o: Scalar
@@ -46,6 +47,8 @@ class Limits:
     travel: Scalar
     zeta_min: Scalar
     zeta_max: Scalar
+    force_at_speed: Scalar = 1.0
+    """1: require the peak force at the task speed (eq 12's line); 0: check the two apart."""
 
 
 @jax.tree_util.register_dataclass
@@ -96,7 +99,8 @@ def force_at_speed(c: Candidate, lim: Limits) -> Array:
     peak_force and task_speed together; −inf when either is unset."""
     avail = c.plant.F_sat * (1.0 - lim.task_speed / c.plant.V_sat)
     g = jnp.where(avail > 0, lim.peak_force / jnp.where(avail > 0, avail, 1.0) - 1.0, jnp.inf)
-    return jnp.where((lim.peak_force > 0) & (lim.task_speed > 0), g, -jnp.inf)
+    return jnp.where((lim.peak_force > 0) & (lim.task_speed > 0) & (lim.force_at_speed > 0),
+                     g, -jnp.inf)
 
 
 def continuous_force(c: Candidate, lim: Limits) -> Array:

@@ -155,7 +155,8 @@ class Friction:
 
 @partial(jax.tree_util.register_dataclass, data_fields=[],
          meta_fields=["noise_std_N", "quantization_N", "encoder_resolution_m",
-                      "random_quantizer_phase"])
+                      "random_quantizer_phase", "deflection_resolution_m",
+                      "deflection_noise_std_m"])
 @dataclass(frozen=True)
 class Sensor:
     """The force sensor the controller reads (static).
@@ -174,10 +175,20 @@ class Sensor:
     quantization_N: float = 0.0
     encoder_resolution_m: float = 0.0
     random_quantizer_phase: bool = False
+    deflection_resolution_m: float = 0.0
+    deflection_noise_std_m: float = 0.0
+    """A deflection sensor on the spring instead of a load cell: the reading is k_s times a
+    deflection quantized in steps of deflection_resolution_m [m] (force quantum k_s × step,
+    per candidate) with Gaussian deflection noise [m]; set these or the _N fields, not both."""
 
     def __post_init__(self) -> None:
-        for name in ("noise_std_N", "quantization_N", "encoder_resolution_m"):
+        for name in ("noise_std_N", "quantization_N", "encoder_resolution_m",
+                     "deflection_resolution_m", "deflection_noise_std_m"):
             _finite("Sensor", name, getattr(self, name), lower=0.0)
+        if (self.deflection_resolution_m > 0 or self.deflection_noise_std_m > 0) and (
+                self.quantization_N > 0 or self.noise_std_N > 0):
+            raise ValueError("Sensor: a deflection sensor (deflection_*_m) or a load cell "
+                             "(quantization_N, noise_std_N), not both")
         if not isinstance(self.random_quantizer_phase, bool):
             raise ValueError("Sensor.random_quantizer_phase must be True or False, "
                              f"got {self.random_quantizer_phase!r}")
@@ -608,11 +619,18 @@ def rollout_one(plant: Plant, gains: Gains, scenario: Scenario, controller: Cont
     inv_v_sat = 1.0 / V_sat
     f_alpha = c(tau / (tau + T))
     f_beta = K_d / c(tau + T)
-    seed = _noise_seed(key) if sensor.noise_std_N > 0 else None
+    # Force noise and quantum: a load cell's own, or k_s times a deflection sensor's.
+    noisy = sensor.noise_std_N > 0 or sensor.deflection_noise_std_m > 0
+    quantized = sensor.quantization_N > 0 or sensor.deflection_resolution_m > 0
+    noise_std = (c(sensor.noise_std_N) if sensor.noise_std_N > 0
+                 else k_s * c(sensor.deflection_noise_std_m))
+    quantum = (c(sensor.quantization_N) if sensor.quantization_N > 0
+               else k_s * c(sensor.deflection_resolution_m))
+    seed = _noise_seed(key) if noisy else None
     q_offset = c(0.0)
-    if sensor.quantization_N > 0 and sensor.random_quantizer_phase:
+    if quantized and sensor.random_quantizer_phase:
         phase_bits = _mix32(_noise_seed(jax.random.fold_in(key, 0x51A5E))[0])
-        q_offset = c(sensor.quantization_N) * (phase_bits.astype(dtype) / 4294967296.0 - 0.5)
+        q_offset = quantum * (phase_bits.astype(dtype) / 4294967296.0 - 0.5)
 
     def limit(v):
         """eq 12: the force the motor can give at speed v [N]."""
@@ -667,11 +685,11 @@ def rollout_one(plant: Plant, gains: Gains, scenario: Scenario, controller: Cont
             # Box-Muller pair every other sample (k is the same for every candidate, so the
             # branch is a real branch under vmap).
             eta = jnp.where(k % 2 == 0, jnp.real(pair), jnp.imag(pair))
-            meas = meas + c(sensor.noise_std_N) * eta
+            meas = meas + noise_std * eta
             pair = jax.lax.cond(k % 2 == 1, lambda: _gaussian_pair(seed, (k + 1) // 2, dtype),
                                 lambda: pair)
-        if sensor.quantization_N > 0:
-            q = c(sensor.quantization_N)
+        if quantized:
+            q = quantum
             meas = q * jnp.round((meas + q_offset) / q) - q_offset
         meas = jax.lax.optimization_barrier(meas)
         e = f_d - meas

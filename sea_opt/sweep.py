@@ -54,7 +54,8 @@ class Setup:
     space: space.DesignSpace
     req: model.Requirements
     lim: constraints.Limits
-    sensor_resolution: float
+    sensor_resolution: np.ndarray
+    """(deflection step [m or rad], force step [N or N m]): `sensor_resolution`."""
     objectives: tuple[str, ...]
     rotary: bool
     motors: dict
@@ -163,7 +164,8 @@ def setup(config: dict, path: Path) -> Setup:
             stiction_error_max=r["stiction_error_max_N_m"],
             impedance_max=r["impedance_max_N_m_per_rad"], peak_force=r["peak_torque_N_m"],
             task_speed=r["task_speed_rad_per_s"], rms_force=r["rms_torque_N_m"], travel=travel,
-            zeta_min=r["zeta_c_min"], zeta_max=r["zeta_c_max"])
+            zeta_min=r["zeta_c_min"], zeta_max=r["zeta_c_max"],
+            force_at_speed=float(r["force_at_speed"]))
         resolution = math.radians(r["sensor_resolution_deg"])
     else:
         leads = catalog.load_leads_mm() if t["leads_mm"] == "catalog" else t["leads_mm"]
@@ -187,7 +189,8 @@ def setup(config: dict, path: Path) -> Setup:
             stiction_error_max=r["stiction_error_max_N"],
             impedance_max=r["impedance_max_N_per_m"], peak_force=r["peak_force_N"],
             task_speed=r["task_speed_m_per_s"], rms_force=r["rms_force_N"], travel=travel,
-            zeta_min=r["zeta_c_min"], zeta_max=r["zeta_c_max"])
+            zeta_min=r["zeta_c_min"], zeta_max=r["zeta_c_max"],
+            force_at_speed=float(r["force_at_speed"]))
         resolution = r["sensor_resolution_mm"] * 1e-3
     g = c["gains"]
     if g["mode"] == "targets":
@@ -212,10 +215,24 @@ def setup(config: dict, path: Path) -> Setup:
             raise ConfigError(f"{path}: [controller]: {exc}") from None
     from . import verify
 
+    resolution = sensor_resolution(c, rotary, resolution)
     vs = verify.settings(c, path, rotary, req, lim)
     return Setup(config=c, path=path, space=ds, req=req, lim=lim, sensor_resolution=resolution,
                  objectives=tuple(c["objectives"]["names"]), rotary=rotary,
                  motors={n: motors[n] for n in chosen}, controller=controller, verify=vs)
+
+
+def sensor_resolution(c: dict, rotary: bool, legacy: float) -> np.ndarray:
+    """(deflection step [m or rad], force step [N or N m]) of the study's one sensor
+    ([sensor]; without it requirements.sensor_resolution_*, a deflection step): the force
+    resolution of a design is k_s × the first plus the second (one of them is 0)."""
+    sn = c["sensor"]
+    if not sn["present"]:
+        return np.array([legacy, 0.0])
+    if sn["kind"] == "load_cell":
+        return np.array([0.0, sn["force_resolution_N_m" if rotary else "force_resolution_N"]])
+    step = math.radians(sn["resolution_deg"]) if rotary else sn["resolution_mm"] * 1e-3
+    return np.array([step, 0.0])
 
 
 # ---------------------------------------------------------------------------------------------
@@ -247,7 +264,8 @@ def candidate(index, arrays: dict, shape: tuple[int, int, int, int], targets: bo
         radius = sampled_spectral_radius_one(plant, gains, controller)
         g = jnp.concatenate([g, jnp.reshape(radius - 1.0, (1,))])
     status = model.status_flags(plant, gains, m)
-    dyn = jnp.where(resolution > 0, plant.F_sat / (k_s * resolution), jnp.nan)
+    force_step = k_s * resolution[0] + resolution[1]  # the one sensor's force resolution
+    dyn = jnp.where(force_step > 0, plant.F_sat / force_step, jnp.nan)
     gr = m.groups
     metrics = jnp.stack([gr.omega_n, gr.omega_c, gr.Omega, gr.B, gr.B_emf, gr.Gamma, gr.zeta_c,
                          gains.K_p, gains.K_d, m.lfb, m.cl_bandwidth, m.cl_peak,

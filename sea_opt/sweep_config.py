@@ -192,6 +192,9 @@ LINEAR = {
                            "task RMS force [N] (vs continuous force)"),
         "zeta_c_min": Key(NUM, 0.0, _nonneg, "a non-negative number", "[-]"),
         "zeta_c_max": Key(NUM, math.inf, _pos_or_inf, "a positive number", "[-]"),
+        "force_at_speed": Key((bool,), True, None, "true or false",
+                              "require the peak force at the task speed on eq 12's "
+                              "torque-speed line (false: the paper's separate checks)"),
         "sensor_resolution_mm": Key(NUM, 0.0, _nonneg, "a non-negative number",
                                     "spring deflection resolution [mm] (dynamic range)"),
     },
@@ -238,6 +241,9 @@ ROTARY = {
         "rms_torque_N_m": Key(NUM, 0.0, _nonneg, "a non-negative number", "[N m]"),
         "zeta_c_min": Key(NUM, 0.0, _nonneg, "a non-negative number", "[-]"),
         "zeta_c_max": Key(NUM, math.inf, _pos_or_inf, "a positive number", "[-]"),
+        "force_at_speed": Key((bool,), True, None, "true or false",
+                              "require the peak force at the task speed on eq 12's "
+                              "torque-speed line (false: the paper's separate checks)"),
         "sensor_resolution_deg": Key(NUM, 0.0, _nonneg, "a non-negative number",
                                      "spring deflection resolution [deg]"),
     },
@@ -362,6 +368,67 @@ def verify_keys(rotary: bool) -> dict[str, Key]:
     }
 
 
+SENSOR_KINDS = ("deflection", "load_cell")
+
+
+def sensor_keys(rotary: bool) -> dict[str, Key]:
+    """The [sensor] section: the one force sensor every stage reads (docs/study-config.md).
+
+    A deflection sensor on the spring (force quantum k_s × resolution, per design) or a load
+    cell (its own force resolution). It sets the closed-form dynamic range and the rollouts'
+    quantization and noise; with it, requirements.sensor_resolution_* and
+    verify.quantization_* / verify.noise_std_* must stay unset.
+    """
+    f = "N_m" if rotary else "N"
+    x = "deg" if rotary else "mm"
+    return {
+        "kind": Key((str,), "deflection", lambda v: v in SENSOR_KINDS,
+                    "'deflection' or 'load_cell'", "what the sensor measures"),
+        f"resolution_{x}": Key(NUM, 0.0, _nonneg, "a non-negative number",
+                               f"deflection step [{x}] (kind = 'deflection')"),
+        f"noise_std_{x}": Key(NUM, 0.0, _nonneg, "a non-negative number",
+                              f"deflection noise standard deviation [{x}] (kind = "
+                              "'deflection')"),
+        f"force_resolution_{f}": Key(NUM, 0.0, _nonneg, "a non-negative number",
+                                     f"force step [{f}] (kind = 'load_cell')"),
+        f"force_noise_std_{f}": Key(NUM, 0.0, _nonneg, "a non-negative number",
+                                    f"force noise standard deviation [{f}] (kind = "
+                                    "'load_cell')"),
+    }
+
+
+def _sensor_checks(c: dict, config: dict, path: Path, actuator: str) -> None:
+    """[sensor] present: its kind's keys only, and the per-stage sensor keys left unset."""
+    c["sensor"]["present"] = "sensor" in config
+    rotary = actuator == "rotary"
+    f, x = ("N_m", "deg") if rotary else ("N", "mm")
+    if "dynamic_range" in c["objectives"]["names"]:
+        sn = c["sensor"]
+        key, value = ((f"requirements.sensor_resolution_{x}",
+                       c["requirements"][f"sensor_resolution_{x}"]) if not sn["present"] else
+                      (f"sensor.resolution_{x}", sn[f"resolution_{x}"])
+                      if sn["kind"] == "deflection" else
+                      (f"sensor.force_resolution_{f}", sn[f"force_resolution_{f}"]))
+        if value <= 0:
+            raise ConfigError(f"{path}: objective dynamic_range needs {key} > 0")
+    if not c["sensor"]["present"]:
+        return
+    given = config["sensor"]
+    other = ((f"force_resolution_{f}", f"force_noise_std_{f}")
+             if c["sensor"]["kind"] == "deflection" else (f"resolution_{x}", f"noise_std_{x}"))
+    for key in other:
+        if key in given:
+            raise ConfigError(f"{path}: sensor.{key} does not apply to sensor.kind = "
+                              f"'{c['sensor']['kind']}'")
+    res = f"sensor_resolution_{x}"
+    clash = [f"requirements.{res}"] if res in config.get("requirements", {}) else []
+    clash += [f"verify.{k}" for k in (f"quantization_{f}", f"noise_std_{f}")
+              if k in config.get("verify", {})]
+    if clash:
+        raise ConfigError(f"{path}: {clash[0]} is set by [sensor] (one sensor for every "
+                          "stage): remove it, or remove [sensor]")
+
+
 def _whole(lo: int):
     return lambda v: v >= lo
 
@@ -405,6 +472,7 @@ def schema(actuator: str) -> dict[str, dict[str, Key]]:
     for section, keys in (LINEAR if actuator == "linear" else ROTARY).items():
         out.setdefault(section, {}).update(keys)
     out["verify"] = verify_keys(actuator == "rotary")
+    out["sensor"] = sensor_keys(actuator == "rotary")
     out["refine"] = dict(REFINE_KEYS)
     return out
 
@@ -456,6 +524,7 @@ def resolve(config: dict, path: Path) -> dict:
     if out["verify"]["enabled"] is None:
         out["verify"]["enabled"] = "verify" in config
     _cross_checks(out, path, actuator)
+    _sensor_checks(out, config, path, actuator)
     return out
 
 
@@ -500,6 +569,4 @@ def _cross_checks(c: dict, path: Path, actuator: str) -> None:
         if total > 4:
             raise ConfigError(f"{path}: objectives.names and verify.objectives hold {total} "
                               f"objectives together; at most 4")
-    res = "sensor_resolution_mm" if actuator == "linear" else "sensor_resolution_deg"
-    if "dynamic_range" in c["objectives"]["names"] and r[res] <= 0:
-        raise ConfigError(f"{path}: objective dynamic_range needs requirements.{res} > 0")
+

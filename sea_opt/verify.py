@@ -47,6 +47,7 @@ from .rollout import (
     Controller,
     Friction,
     Limits,
+    RolloutMetrics,
     Sensor,
     rollout_one,
     sampled_spectral_radius_one,
@@ -117,6 +118,8 @@ class VerifySettings:
                 "reference_runs": self.reference_runs, "screen_band": self.screen_band,
                 "stiction": float(f.stiction_N), "coulomb": float(f.coulomb_N),
                 "noise_std": se.noise_std_N, "quantization": se.quantization_N,
+                "deflection_resolution_SI": se.deflection_resolution_m,
+                "deflection_noise_std_SI": se.deflection_noise_std_m,
                 "seed": self.seed, "scenarios": list(self.scenarios),
                 "step_amplitude": self.step.amplitude_N, "step_horizon_s": self.step.horizon_s,
                 "sine_amplitude": self.sine.amplitude_N,
@@ -164,7 +167,7 @@ def settings(c: dict, path, rotary: bool, req: model.Requirements, lim) -> Verif
     if coulomb > stiction:
         fail(f"coulomb_{f}", f"({coulomb:g}) must not exceed verify.stiction_{f} "
              f"({stiction:g}): breakaway is at least the kinetic friction")
-    sensor = Sensor(noise_std_N=v[f"noise_std_{f}"], quantization_N=v[f"quantization_{f}"])
+    sensor = _sensor(c, rotary, v, f)
     F_req = float(req.force_required)
     f_o = float(lim.omega_o) / TWO_PI
     T = controller.period_s
@@ -214,6 +217,22 @@ def settings(c: dict, path, rotary: bool, req: model.Requirements, lim) -> Verif
         spring_travel=float(lim.travel), objectives=tuple(v["objectives"]),
         reference_substeps=v["reference_substeps"], reference_runs=v["reference_runs"],
         screen_band=float(v["screen_band"]))
+
+
+def _sensor(c: dict, rotary: bool, v: dict, f: str) -> Sensor:
+    """The rollouts' sensor: the study's [sensor] (a deflection sensor reads k_s × a
+    quantized, noisy deflection: quantum and noise per design) or, without it, the
+    verify.quantization / noise_std keys (a load cell)."""
+    sn = c["sensor"]
+    if not sn["present"]:
+        return Sensor(noise_std_N=v[f"noise_std_{f}"], quantization_N=v[f"quantization_{f}"])
+    if sn["kind"] == "load_cell":
+        return Sensor(noise_std_N=sn[f"force_noise_std_{f}"],
+                      quantization_N=sn[f"force_resolution_{f}"])
+    to_si = math.radians if rotary else (lambda mm: mm * 1e-3)
+    x = "deg" if rotary else "mm"
+    return Sensor(deflection_resolution_m=to_si(sn[f"resolution_{x}"]),
+                  deflection_noise_std_m=to_si(sn[f"noise_std_{x}"]))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -446,7 +465,9 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
                           met.__dataclass_fields__})
             if keep_trajectory:
                 trajs[name] = jax.device_get(traj)
-        out[name] = {f: np.concatenate([q[f] for q in parts]) for f in parts[0]} if parts else {}
+        out[name] = ({f: np.concatenate([q[f] for q in parts]) for f in parts[0]} if parts
+                     else {f: np.empty(0, np.int64 if f == "status" else dtype)
+                           for f in RolloutMetrics.__dataclass_fields__})
     return out, np.concatenate(radius) if radius else np.empty(0), trajs
 
 
@@ -689,13 +710,19 @@ def reasons(vs: VerifySettings, rotary: bool) -> dict[str, str]:
         "rollout_static_error": (
             f"largest force error on a {vs.stiction.rate_N_per_s:g} {f}/s ramp exceeds "
             f"{vs.static_error_max:g} {f}: stiction {float(vs.friction.stiction_N):g} {f} "
-            f"gives about F_s/(K_p+1) (eq 23) and the sensor's "
-            f"{vs.sensor.quantization_N:g} {f} quantization and {vs.sensor.noise_std_N:g} {f} "
-            "noise add to it"),
+            f"gives about F_s/(K_p+1) (eq 23) and the sensor's " + _sensor_words(vs.sensor, f)
+            + " add to it"),
         "rollout_impedance": (
             f"measured |F_l/x_l| at {vs.impedance.frequency_hz:g} Hz exceeds {vs.impedance_max:g} "
             "(stiction holds the motor still for small motions, so the load feels k_s)"),
     }
+
+
+def _sensor_words(se: Sensor, f: str) -> str:
+    if se.deflection_resolution_m > 0 or se.deflection_noise_std_m > 0:
+        return (f"k_s x {se.deflection_resolution_m:g} quantization and k_s x "
+                f"{se.deflection_noise_std_m:g} noise (deflection sensor, SI)")
+    return f"{se.quantization_N:g} {f} quantization and {se.noise_std_N:g} {f} noise"
 
 
 def summary(s, vr: VerifyResult, cf_front_index: np.ndarray, front_index: np.ndarray) -> dict:

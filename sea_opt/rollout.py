@@ -194,23 +194,34 @@ class Sensor:
                              f"got {self.random_quantizer_phase!r}")
 
 
+MOTOR_ENVELOPES = ("symmetric", "four_quadrant")
+
+
 @partial(jax.tree_util.register_dataclass, data_fields=["spring_travel_m"],
-         meta_fields=["saturation"])
+         meta_fields=["saturation", "motor_envelope"])
 @dataclass(frozen=True)
 class Limits:
     """Hard limits.
 
-    saturation: apply the motor limit of eq 12 (static)
+    saturation: apply the motor limit (static)
     spring_travel_m: spring deflection at which the hard stop engages [m]; inf = no stop
         (may be a batched array)
+    motor_envelope (static): "symmetric", eq 12 as the paper applies it,
+        |F_m| ≤ F_sat (1 − |v_m|/V_sat) whatever the force's sign; or "four_quadrant":
+        driving (F_m and v_m of one sign) on eq 12's torque-speed line, braking (F_m
+        opposing v_m, or v_m = 0) up to the current limit F_sat at any speed
     """
 
     saturation: bool = True
     spring_travel_m: Scalar = math.inf
+    motor_envelope: str = "symmetric"
 
     def __post_init__(self) -> None:
         if not isinstance(self.saturation, bool):
             raise ValueError(f"Limits.saturation must be True or False, got {self.saturation!r}")
+        if self.motor_envelope not in MOTOR_ENVELOPES:
+            raise ValueError(f"Limits.motor_envelope must be one of {MOTOR_ENVELOPES}, "
+                             f"got {self.motor_envelope!r}")
         v = self.spring_travel_m
         if _is_concrete(v):
             a = np.asarray(v, dtype=float)
@@ -230,8 +241,8 @@ class RolloutMetrics:
     Window (settle_s → horizon): rms_error_N and max_error_N of F_d − F_l (true force);
     amplitude_N and phase_rad of F_l's fundamental at the command frequency (Sine: against
     F_d's sine; LoadMotion: against x_l's sine; NaN for other scenarios);
-    saturation_ratio_max [-], the largest |F_m,cmd|/F_sat + |v_m|/V_sat: eq 12 limits the
-    motor exactly when this exceeds 1, and for a linear response it scales with the command
+    saturation_ratio_max [-], the largest |F_m,cmd|/F_sat + |v_m|/V_sat (four quadrants: the
+    speed term only while driving): the motor's limit binds exactly when this exceeds 1, and for a linear response it scales with the command
     amplitude, so amplitude/ratio is the largest amplitude held without saturating.
     Whole horizon: peak_motor_force_N, peak_motor_speed_m_per_s, time_saturated_s,
     spring_limit_hit (bool), final_force_N.
@@ -632,15 +643,24 @@ def rollout_one(plant: Plant, gains: Gains, scenario: Scenario, controller: Cont
         phase_bits = _mix32(_noise_seed(jax.random.fold_in(key, 0x51A5E))[0])
         q_offset = quantum * (phase_bits.astype(dtype) / 4294967296.0 - 0.5)
 
-    def limit(v):
-        """eq 12: the force the motor can give at speed v [N]."""
-        return F_sat * jnp.maximum(1.0 - jnp.abs(v) * inv_v_sat, 0.0)
+    four_quadrant = limits.motor_envelope == "four_quadrant"
+
+    def limit(v, cmd):
+        """The force the motor can give at speed v [N] in the direction of cmd: eq 12's
+        line (symmetric, or driving only in four quadrants; braking: the current limit)."""
+        line = F_sat * jnp.maximum(1.0 - jnp.abs(v) * inv_v_sat, 0.0)
+        return jnp.where(cmd * v > 0, line, F_sat) if four_quadrant else line
+
+    def speed_share(v, cmd):
+        """|v|/V_sat where eq 12's line applies (the saturation ratio's speed part)."""
+        r = jnp.abs(v) * inv_v_sat
+        return jnp.where(cmd * v > 0, r, 0.0) if four_quadrant else r
 
     def substep(x, v, cmd, x_l0, x_l1, v_l1):
         """One sub-step h: exact linear map, saturation, implicit dry friction, hard stop."""
         at_rest = (v == 0.0) if friction.velocity_window_m_per_s == 0 else jnp.abs(v) <= v_win
         if limits.saturation:
-            f_lim = limit(v)
+            f_lim = limit(v, cmd)
             f_m = jnp.clip(cmd, -f_lim, f_lim)
         else:
             f_m = cmd
@@ -708,8 +728,9 @@ def rollout_one(plant: Plant, gains: Gains, scenario: Scenario, controller: Cont
          y_prev, t10, t90, y_max, t_out, ratio_max) = acc
         # Sample-rate metrics (the state at t_k, the command held from t_k).
         if limits.saturation:
-            f_m0 = jnp.clip(cmd, -limit(v), limit(v))
-            ratio = jnp.abs(cmd) / F_sat + jnp.abs(v) * inv_v_sat
+            lim0 = limit(v, cmd)
+            f_m0 = jnp.clip(cmd, -lim0, lim0)
+            ratio = jnp.abs(cmd) / F_sat + speed_share(v, cmd)
             sat_n = sat_n + (ratio > 1.0).astype(dtype)
         else:
             f_m0 = cmd

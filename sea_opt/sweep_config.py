@@ -323,6 +323,11 @@ def verify_keys(rotary: bool) -> dict[str, Key]:
         "reference_runs": Key((int,), 8, lambda v: v >= 1, "a whole number >= 1",
                               "confirmation runs per design (sensor quantizer phase and noise "
                               "drawn per run); metrics are their mean"),
+        "motor_envelope": Key((str,), "four_quadrant",
+                              lambda v: v in ("four_quadrant", "symmetric"),
+                              "'four_quadrant' or 'symmetric'",
+                              "motor limit in the rollouts: eq 12's line when driving and the "
+                              "current limit when braking, or eq 12 for both (the paper)"),
         "screen_band": Key(NUM, 0.5, _nonneg, "a non-negative number",
                            "a screened margin above -screen_band (value above "
                            "(1 - screen_band) x limit) sends the design to confirmation"),

@@ -100,6 +100,8 @@ class VerifySettings:
     """Confirmation runs per design (sensor quantizer phase and noise drawn per run)."""
     screen_band: float = 0.5
     """A screened margin above −screen_band sends the design to confirmation."""
+    motor_envelope: str = "four_quadrant"
+    """sea_opt.rollout.Limits.motor_envelope of every rollout."""
 
     @property
     def constraint_names(self) -> tuple[str, ...]:
@@ -116,6 +118,7 @@ class VerifySettings:
                 "derivative_cutoff_hz": c.derivative_cutoff_hz, "substeps": c.substeps,
                 "reference_substeps": self.reference_substeps,
                 "reference_runs": self.reference_runs, "screen_band": self.screen_band,
+                "motor_envelope": self.motor_envelope,
                 "stiction": float(f.stiction_N), "coulomb": float(f.coulomb_N),
                 "noise_std": se.noise_std_N, "quantization": se.quantization_N,
                 "deflection_resolution_SI": se.deflection_resolution_m,
@@ -216,7 +219,7 @@ def settings(c: dict, path, rotary: bool, req: model.Requirements, lim) -> Verif
         static_error_max=float(lim.stiction_error_max), impedance_max=float(lim.impedance_max),
         spring_travel=float(lim.travel), objectives=tuple(v["objectives"]),
         reference_substeps=v["reference_substeps"], reference_runs=v["reference_runs"],
-        screen_band=float(v["screen_band"]))
+        screen_band=float(v["screen_band"]), motor_envelope=v["motor_envelope"])
 
 
 def _sensor(c: dict, rotary: bool, v: dict, f: str) -> Sensor:
@@ -442,7 +445,8 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
     gains = model.Gains(K_p=np.asarray(cols["K_p"], dtype), K_d=np.asarray(cols["K_d"], dtype))
     n = keys.size
     chunk = n if keep_trajectory else min(vs.chunk_size, max(n, 1))
-    limits = Limits(saturation=True, spring_travel_m=jnp.asarray(dtype(vs.spring_travel)))
+    limits = Limits(saturation=True, spring_travel_m=jnp.asarray(dtype(vs.spring_travel)),
+                    motor_envelope=vs.motor_envelope)
     out: dict[str, dict] = {}
     trajs: dict[str, object] = {}
     radius = []

@@ -242,7 +242,8 @@ class RolloutMetrics:
     amplitude_N and phase_rad of F_l's fundamental at the command frequency (Sine: against
     F_d's sine; LoadMotion: against x_l's sine; NaN for other scenarios);
     saturation_ratio_max [-], the largest |F_m,cmd|/F_sat + |v_m|/V_sat (four quadrants: the
-    speed term only while driving): the motor's limit binds exactly when this exceeds 1, and for a linear response it scales with the command
+    speed term only while driving): the motor's limit binds exactly when this exceeds 1, and
+    for a linear response it scales with the command
     amplitude, so amplitude/ratio is the largest amplitude held without saturating.
     Whole horizon: peak_motor_force_N, peak_motor_speed_m_per_s, time_saturated_s,
     spring_limit_hit (bool), final_force_N.

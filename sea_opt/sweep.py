@@ -810,7 +810,12 @@ def _verify_columns(s: Setup, vr) -> list[str]:
              "static_error": f"rollout_static_error_{f}",
              "static_error_closed_form": f"closed_form_static_error_{f}",
              "static_error_spread": f"rollout_static_error_spread_{f}",
-             "impedance": f"rollout_impedance_{k}"}
+             "impedance": f"rollout_impedance_{k}",
+             "coupled_radius": "coupled_radius",
+             "coupled_worst_load_mass": "coupled_worst_load_mass_" + (
+                 "kg_m2" if s.rotary else "kg"),
+             "coupled_worst_stiffness": f"coupled_worst_stiffness_{k}",
+             "impedance_passive": "impedance_passive_continuous"}
     return ([names[m] for m in names] + [f"g_{n}" for n in vr.constraint_names]
             + ["rollout_status", "rollout_verdict"])
 

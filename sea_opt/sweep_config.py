@@ -402,6 +402,34 @@ def sensor_keys(rotary: bool) -> dict[str, Key]:
     }
 
 
+def load_keys(rotary: bool) -> dict[str, Key]:
+    """The [load] section: the loads the actuator must be stable against (sea_opt.coupled)."""
+    m, k, b = ("kg_m2", "N_m_per_rad", "N_m_s_per_rad") if rotary else ("kg", "N_per_m",
+                                                                          "N_s_per_m")
+    return {
+        f"mass_min_{m}": Key(NUM, None, _pos, "a positive number",
+                             f"lightest load on the spring's output [{m}]"),
+        f"mass_max_{m}": Key(NUM, None, _pos, "a positive number",
+                             f"heaviest load [{m}]"),
+        "mass_count": Key((int,), 24, lambda v: v >= 1, "a whole number >= 1",
+                          "log-spaced load masses checked"),
+        f"stiffness_min_{k}": Key(NUM, 0.0, _nonneg, "a non-negative number",
+                                  f"softest environment [{k}] (0: a free load)"),
+        f"stiffness_max_{k}": Key(NUM, math.inf, _pos_or_inf, "a positive number or inf",
+                                  f"stiffest environment [{k}] (inf: the fixed load)"),
+        "stiffness_count": Key((int,), 12, lambda v: v >= 1, "a whole number >= 1",
+                               "log-spaced finite environment stiffnesses checked"),
+        f"damping_{b}": Key((list,), [0.0], _nonneg_list, "a non-empty list of numbers >= 0",
+                            f"environment dampings checked [{b}]"),
+    }
+
+
+def _nonneg_list(x) -> bool:
+    return (isinstance(x, list) and len(x) > 0
+            and all(isinstance(v, int | float) and not isinstance(v, bool) and v >= 0
+                    and math.isfinite(v) for v in x))
+
+
 def _sensor_checks(c: dict, config: dict, path: Path, actuator: str) -> None:
     """[sensor] present: its kind's keys only, and the per-stage sensor keys left unset."""
     c["sensor"]["present"] = "sensor" in config
@@ -478,6 +506,7 @@ def schema(actuator: str) -> dict[str, dict[str, Key]]:
         out.setdefault(section, {}).update(keys)
     out["verify"] = verify_keys(actuator == "rotary")
     out["sensor"] = sensor_keys(actuator == "rotary")
+    out["load"] = load_keys(actuator == "rotary")
     out["refine"] = dict(REFINE_KEYS)
     return out
 
@@ -530,7 +559,25 @@ def resolve(config: dict, path: Path) -> dict:
         out["verify"]["enabled"] = "verify" in config
     _cross_checks(out, path, actuator)
     _sensor_checks(out, config, path, actuator)
+    _load_checks(out, config, path, actuator)
     return out
+
+
+def _load_checks(c: dict, config: dict, path: Path, actuator: str) -> None:
+    c["load"]["present"] = "load" in config
+    if not c["load"]["present"]:
+        return
+    m, k = ("kg_m2", "N_m_per_rad") if actuator == "rotary" else ("kg", "N_per_m")
+    ld = c["load"]
+    for key in (f"mass_min_{m}", f"mass_max_{m}"):
+        if ld[key] is None:
+            raise ConfigError(f"{path}: load.{key} is required in [load] (a positive number)")
+    if ld[f"mass_min_{m}"] > ld[f"mass_max_{m}"]:
+        raise ConfigError(f"{path}: load.mass_min_{m} exceeds load.mass_max_{m}")
+    if ld[f"stiffness_min_{k}"] > ld[f"stiffness_max_{k}"]:
+        raise ConfigError(f"{path}: load.stiffness_min_{k} exceeds load.stiffness_max_{k}")
+    if not c["verify"]["enabled"]:
+        raise ConfigError(f"{path}: [load] is checked by the time-domain stage: add [verify]")
 
 
 def _cross_checks(c: dict, path: Path, actuator: str) -> None:

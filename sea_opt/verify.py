@@ -65,7 +65,9 @@ CONSTRAINTS_BY_SCENARIO = {
 METRIC_COLUMNS = ("sampled_radius", "step_overshoot", "step_rise_time_s", "step_settling_time_s",
                   "sine_amplitude", "sine_saturation_ratio", "sine_held_amplitude",
                   "sine_lfb_closed_form", "static_error", "static_error_closed_form",
-                  "static_error_spread", "impedance", "status")
+                  "static_error_spread", "impedance", "coupled_radius",
+                  "coupled_worst_load_mass", "coupled_worst_stiffness",
+                  "impedance_passive", "status")
 """Per-design rollout metrics (force in N or N m; impedance in N/m or N m/rad)."""
 
 
@@ -102,10 +104,12 @@ class VerifySettings:
     """A screened margin above −screen_band sends the design to confirmation."""
     motor_envelope: str = "four_quadrant"
     """sea_opt.rollout.Limits.motor_envelope of every rollout."""
+    load: object = None
+    """sea_opt.coupled.LoadRange of [load] (coupled_stability), or None."""
 
     @property
     def constraint_names(self) -> tuple[str, ...]:
-        out = ["rollout_sampled_stability"]
+        out = ["rollout_sampled_stability"] + (["coupled_stability"] if self.load else [])
         for sc in ("step", "sine", "stiction", "impedance"):
             if sc in self.scenarios:
                 out += CONSTRAINTS_BY_SCENARIO[sc]
@@ -219,7 +223,24 @@ def settings(c: dict, path, rotary: bool, req: model.Requirements, lim) -> Verif
         static_error_max=float(lim.stiction_error_max), impedance_max=float(lim.impedance_max),
         spring_travel=float(lim.travel), objectives=tuple(v["objectives"]),
         reference_substeps=v["reference_substeps"], reference_runs=v["reference_runs"],
-        screen_band=float(v["screen_band"]), motor_envelope=v["motor_envelope"])
+        screen_band=float(v["screen_band"]), motor_envelope=v["motor_envelope"],
+        load=_load_range(c, rotary))
+
+
+def _load_range(c: dict, rotary: bool):
+    """[load] → sea_opt.coupled.LoadRange (None without the section)."""
+    from .coupled import LoadRange
+
+    ld = c["load"]
+    if not ld["present"]:
+        return None
+    m, k, b = ("kg_m2", "N_m_per_rad", "N_m_s_per_rad") if rotary else ("kg", "N_per_m",
+                                                                          "N_s_per_m")
+    return LoadRange(mass=(ld[f"mass_min_{m}"], ld[f"mass_max_{m}"]),
+                     mass_count=ld["mass_count"],
+                     stiffness=(ld[f"stiffness_min_{k}"], ld[f"stiffness_max_{k}"]),
+                     stiffness_count=ld["stiffness_count"],
+                     damping=tuple(float(x) for x in ld[f"damping_{b}"]))
 
 
 def _sensor(c: dict, rotary: bool, v: dict, f: str) -> Sensor:
@@ -505,6 +526,13 @@ def margins_and_metrics(vs: VerifySettings, roll: dict, radius: np.ndarray, cols
     met = {"sampled_radius": radius, "status": status}
     for k in METRIC_COLUMNS:
         met.setdefault(k, nan)
+    # Continuous-time passivity of Z (eq 6): Re Z(jω) ≥ 0 for all ω iff b_m ≥ 0, K_d ≥ 0.
+    met["impedance_passive"] = ((cols["K_d"] >= 0) & (cols["b_m"] >= 0)).astype(float)
+    if vs.load is not None:
+        met["coupled_radius"] = cols["coupled_radius"]
+        met["coupled_worst_load_mass"] = cols["coupled_worst_load_mass"]
+        met["coupled_worst_stiffness"] = cols["coupled_worst_stiffness"]
+        g["coupled_stability"] = cols["coupled_radius"] - 1.0
     # Closed-form predictions of the same quantities (float64 from the closed-form kernel).
     w_sine = TWO_PI * vs.sine.frequency_hz
     met["sine_lfb_closed_form"] = cols["F_sat"] * np.asarray(
@@ -539,6 +567,19 @@ def margins_and_metrics(vs: VerifySettings, roll: dict, radius: np.ndarray, cols
     return G, met
 
 
+def with_coupled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> dict:
+    """`cols` plus the worst spectral radius over [load] and where it is (sea_opt.coupled)."""
+    if vs.load is None or "coupled_radius" in cols:
+        return cols
+    from .coupled import worst_radius
+
+    c = vs.controller
+    r, m_l, k_e = worst_radius(cols, vs.load, c.period_s, c.filter_time_constant_s,
+                               c.delay_samples)
+    return dict(cols, coupled_radius=r, coupled_worst_load_mass=m_l,
+                coupled_worst_stiffness=k_e)
+
+
 def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
                        front_rows=None) -> dict:
     """Screen designs (float32, vs.controller.substeps), confirm those near or past a limit
@@ -551,6 +592,7 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
     from . import confirm
 
     t0 = time.perf_counter()
+    cols = with_coupled_radius(vs, cols)
     roll, radius, _ = rollout_columns(vs, cols, keys)
     G_s, met_s = margins_and_metrics(vs, roll, radius, cols)
     t1 = time.perf_counter()
@@ -703,6 +745,10 @@ def reasons(vs: VerifySettings, rotary: bool) -> dict[str, str]:
                           if math.isfinite(c.derivative_cutoff_hz) else "")
             + " (a discrete pole |z| >= 1; the continuous gains of eqs 19-20 do not hold "
             "once the controller samples), or a rollout diverged"),
+        "coupled_stability": (
+            "the sampled loop goes unstable against a load in [load] (load mass on the "
+            "spring's output, environment stiffness and damping; exact discrete eigenvalues "
+            "of actuator + load, sea_opt.coupled)"),
         "rollout_step_overshoot": f"step of {vs.step.amplitude_N:g} {f} overshoots more than "
                                   f"{lim[0]:g} (saturation and friction on)",
         "rollout_step_settling": f"step of {vs.step.amplitude_N:g} {f} not within 2 % after "

@@ -1,0 +1,179 @@
+"""Stability of the sampled force loop against the load it drives (actuator + load, exact).
+
+The sampled-loop check of sea_opt.rollout fixes the load (x_l = 0). Here the spring's output
+carries a load mass m_l [kg] tied to the environment by a stiffness k_e [N/m] and a damper
+b_e [N s/m]:
+
+    m_m ẍ_m = F_m − b_m ẋ_m − k_s (x_m − x_l)
+    m_l ẍ_l = k_s (x_m − x_l) − b_e ẋ_l − k_e x_l
+
+under the same sampled PD controller (sensor F_l = k_s (x_m − x_l), zero-order hold, the
+rollout's backward-Euler derivative filter, `delay_samples` periods of delay, F_d = 0). The
+plant is discretized exactly (matrix exponential over one period) and the loop's one-period
+transition matrix built as sea_opt.rollout.loop_matrix builds it; its spectral radius is
+exact (numpy's eigenvalues). State: δ = x_m − x_l, v_m, x_l, v_l, δ at k−1, D_{k−1}, the d
+queued commands. A free load (k_e = 0) leaves x_l a pure integrator that feeds nothing back
+(its eigenvalue 1 is the load's position, not an instability): it is dropped. The fixed load
+(k_e = ∞) is the rollout's own loop matrix, the limit of infinite stiffness.
+
+Over a study's load ranges the largest radius is taken on a grid (log-spaced mass and
+stiffness, the listed dampings, and both limits where the range includes them); tests
+refine the grid to show no unstable load is missed between its points on the shipped
+designs. Units: SI (rotary: kg m², N m/rad, N m s/rad; the same equations).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+
+@dataclass(frozen=True)
+class LoadRange:
+    """The loads an actuator must be stable against (SI)."""
+
+    mass: tuple[float, float]
+    mass_count: int
+    stiffness: tuple[float, float]
+    stiffness_count: int
+    damping: tuple[float, ...]
+
+    def grid(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(m_l, k_e, b_e) columns of every grid load; k_e may hold 0 (free) and inf
+        (fixed), in which case the free/fixed limits are included as their own points."""
+        m = _log_grid(*self.mass, self.mass_count)
+        lo, hi = self.stiffness
+        finite_lo, finite_hi = (lo if lo > 0 else None), (hi if math.isfinite(hi) else None)
+        ks = []
+        if lo == 0:
+            ks.append(0.0)
+        if finite_lo is not None or finite_hi is not None:
+            a = finite_lo if finite_lo is not None else (finite_hi / 1e6)
+            b = finite_hi if finite_hi is not None else (finite_lo * 1e6)
+            ks.extend(_log_grid(a, b, self.stiffness_count))
+        if not math.isfinite(hi):
+            ks.append(math.inf)
+        M, K, B = np.meshgrid(m, np.asarray(ks), np.asarray(self.damping), indexing="ij")
+        return M.ravel(), K.ravel(), B.ravel()
+
+
+def _log_grid(lo: float, hi: float, n: int) -> np.ndarray:
+    if n <= 1 or lo == hi:
+        return np.array([lo])
+    return np.geomspace(lo, hi, n)
+
+
+def _zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact ZOH maps (Φ, Γ) of batched ẋ = A x + B u over T (scipy's batched expm)."""
+    n = A.shape[-1]
+    aug = np.zeros(A.shape[:-2] + (n + 1, n + 1))
+    aug[..., :n, :n] = A * T
+    aug[..., :n, n] = B * T
+    e = scipy.linalg.expm(aug)
+    return e[..., :n, :n], e[..., :n, n]
+
+
+def _plant(kind: str, m_m, b_m, k_s, m_l, k_e, b_e) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of the plant with δ = x_m − x_l as state 0: "fixed" (δ, v_m), "free"
+    (δ, v_m, v_l) or "coupled" (δ, v_m, x_l, v_l); input F_m [N]."""
+    p = {"fixed": 2, "free": 3, "coupled": 4}[kind]
+    A = np.zeros(m_m.shape + (p, p))
+    B = np.zeros(m_m.shape + (p,))
+    A[..., 1, 0] = -k_s / m_m
+    A[..., 1, 1] = -b_m / m_m
+    B[..., 1] = 1.0 / m_m
+    A[..., 0, 1] = 1.0
+    if kind != "fixed":
+        vl = p - 1
+        A[..., 0, vl] = -1.0
+        A[..., vl, 0] = k_s / m_l
+        A[..., vl, vl] = -b_e / m_l
+    if kind == "coupled":
+        A[..., 2, 3] = 1.0
+        A[..., 3, 2] = -k_e / m_l
+    return A, B
+
+
+def loop_matrices(kind: str, m_m, b_m, k_s, K_p, K_d, m_l, k_e, b_e, period_s: float,
+                  filter_time_constant_s: float, delay_samples: int) -> np.ndarray:
+    """One-period transition matrices of the sampled loop with the load `kind` (batched 1-d
+    inputs of one length). State: the plant's (`_plant`), then δ at k−1, D_{k−1} and the
+    queued commands u_{k−d} … u_{k−1}; the controller is sea_opt.rollout.loop_matrix's."""
+    A, Bv = _plant(kind, m_m, b_m, k_s, m_l, k_e, b_e)
+    phi, gam = _zoh(A, Bv, period_s)
+    T, tau, d = period_s, filter_time_constant_s, delay_samples
+    p = A.shape[-1]
+    n = p + 2 + d
+    i_prev, i_d, i_q = p, p + 1, p + 2
+    alpha = tau / (tau + T)
+    beta = K_d / (tau + T)
+    shape = m_m.shape
+    d_row = np.zeros(shape + (n,))  # D_k = α D_{k−1} + β (e_k − e_{k−1}), e = −k_s δ
+    d_row[..., 0] = -beta * k_s
+    d_row[..., i_prev] = beta * k_s
+    d_row[..., i_d] = alpha
+    u_row = d_row.copy()  # u_k = −K_p k_s δ_k + D_k
+    u_row[..., 0] -= K_p * k_s
+    if d == 0:
+        c_row = u_row
+    else:
+        c_row = np.zeros(shape + (n,))
+        c_row[..., i_q] = 1.0
+    Z = np.zeros(shape + (n, n))
+    Z[..., :p, :p] = phi
+    Z[..., :p, :] += gam[..., :, None] * c_row[..., None, :]
+    Z[..., i_prev, 0] = 1.0
+    Z[..., i_d, :] = d_row
+    for i in range(d):
+        if i < d - 1:
+            Z[..., i_q + i, i_q + i + 1] = 1.0
+        else:
+            Z[..., i_q + i, :] = u_row
+    return Z
+
+
+def radius(m_m, b_m, k_s, K_p, K_d, m_l, k_e, b_e, period_s: float,
+           filter_time_constant_s: float, delay_samples: int) -> np.ndarray:
+    """Spectral radius of the sampled loop per (broadcast) design and load: k_e = inf is the
+    fixed load (the actuator's own loop), k_e = 0 a free load (x_l dropped: it feeds
+    nothing back), finite k_e > 0 the coupled loop. numpy eigenvalues: exact to rounding."""
+    args = np.broadcast_arrays(*(np.asarray(a, float) for a in
+                                 (m_m, b_m, k_s, K_p, K_d, m_l, k_e, b_e)))
+    shape = args[0].shape
+    flat = [a.ravel() for a in args]
+    k_e = flat[6]
+    out = np.empty(k_e.shape)
+    for kind, mask in (("fixed", np.isinf(k_e)), ("free", k_e == 0),
+                       ("coupled", np.isfinite(k_e) & (k_e > 0))):
+        if not mask.any():
+            continue
+        sub = [a[mask] for a in flat]
+        Z = loop_matrices(kind, *sub, period_s, filter_time_constant_s, delay_samples)
+        out[mask] = np.abs(np.linalg.eigvals(Z)).max(axis=-1)
+    return out.reshape(shape)
+
+
+def worst_radius(cols: dict[str, np.ndarray], load: LoadRange, period_s: float,
+                 filter_time_constant_s: float, delay_samples: int,
+                 chunk: int = 4096) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(largest radius over the load grid, its load mass, its environment stiffness) per
+    design (`cols`: m_m, b_m, k_s, K_p, K_d arrays)."""
+    m_l, k_e, b_e = load.grid()
+    n = np.asarray(cols["m_m"]).size
+    worst = np.empty(n)
+    at_m = np.empty(n)
+    at_k = np.empty(n)
+    per = max(1, chunk // max(m_l.size, 1))
+    for s0 in range(0, n, per):
+        sl = slice(s0, min(n, s0 + per))
+        d = [np.asarray(cols[k], float)[sl, None] for k in ("m_m", "b_m", "k_s", "K_p", "K_d")]
+        r = radius(*d, m_l[None], k_e[None], b_e[None], period_s, filter_time_constant_s,
+                   delay_samples)
+        r = np.where(np.isnan(r), np.inf, r)
+        j = np.argmax(r, axis=1)
+        worst[sl] = r[np.arange(r.shape[0]), j]
+        at_m[sl], at_k[sl] = m_l[j], k_e[j]
+    return worst, at_m, at_k

@@ -1,0 +1,127 @@
+"""Stability of the sampled loop against the load (sea_opt.coupled) against python-control's
+closed-loop poles of the discretized coupled plant, and against the rollout's fixed-load loop."""
+
+import math
+
+import control
+import numpy as np
+import pytest
+
+from sea_opt import coupled, model
+from sea_opt import rollout as R
+from sea_opt.hardware import Plant
+
+M, B, K = 128.0, 635.0, 315e3  # Table I actuator
+
+
+def _gains(f_c=35.0, zeta=0.7):
+    p = Plant(m_m=M, b_m=B, k_s=K, F_sat=1350.0, V_sat=0.25)
+    g = model.gains_for(p, 2 * math.pi * f_c, zeta)
+    return float(g.K_p), float(g.K_d)
+
+
+def _poles_control(m_l, k_e, b_e, kp, kd, T, tau, d):
+    """Closed-loop poles from python-control: ZOH plant F_m → F_l, discrete PD with the
+    backward-Euler filter and d samples of delay, negative feedback (F_d = 0)."""
+    if math.isinf(k_e):
+        A = [[0, 1], [-K / M, -B / M]]
+        Bm, C = [[0], [1 / M]], [[K, 0]]
+    elif k_e == 0:  # (δ, v_m, v_l): the load's position feeds nothing back
+        A = [[0, 1, -1], [-K / M, -B / M, 0], [K / m_l, 0, -b_e / m_l]]
+        Bm, C = [[0], [1 / M], [0]], [[K, 0, 0]]
+    else:  # (x_m, v_m, x_l, v_l), written in the plain coordinates
+        A = [[0, 1, 0, 0], [-K / M, -B / M, K / M, 0], [0, 0, 0, 1],
+             [K / m_l, 0, -(K + k_e) / m_l, -b_e / m_l]]
+        Bm, C = [[0], [1 / M], [0], [0]], [[K, 0, -K, 0]]
+    P = control.c2d(control.ss(A, Bm, C, 0), T, "zoh")
+    alpha, beta = tau / (tau + T), kd / (tau + T)
+    # (K_p + β(1 − z⁻¹)/(1 − α z⁻¹)) z^(−d) = ((K_p + β) z − (K_p α + β)) / ((z − α) z^d)
+    den = np.polymul([1.0, -alpha], np.r_[1.0, np.zeros(d)])
+    ctrl = control.tf([kp + beta, -(kp * alpha + beta)], den, T)
+    loop = control.feedback(P * ctrl, 1)
+    return np.abs(control.poles(loop)).max()
+
+
+@pytest.mark.parametrize("m_l,k_e,b_e,fs,d,tau", [
+    (0.5, 0.0, 0.0, 1000.0, 1, 0.0),       # light free load, 1 kHz, one sample: unstable
+    (5.0, 1e5, 50.0, 1000.0, 1, 0.0),      # environment spring and damper
+    (2.0, 2e6, 0.0, 2000.0, 2, 1 / (2 * math.pi * 200)),  # filter, two samples
+    (1.0, math.inf, 0.0, 1000.0, 1, 0.0),  # fixed load
+    (0.05, 0.0, 1.0, 10000.0, 1, 0.0),     # free load at 10 kHz
+])
+def test_radius_matches_python_control_poles(m_l, k_e, b_e, fs, d, tau):
+    kp, kd = _gains()
+    T = 1 / fs
+    r = coupled.radius(M, B, K, kp, kd, m_l, k_e, b_e, T, tau, d)
+    # Both are eigenvalues of exact ZOH discretizations; 1e-7 covers the transfer-function
+    # route's polynomial rounding in python-control.
+    assert float(r) == pytest.approx(_poles_control(m_l, k_e, b_e, kp, kd, T, tau, d),
+                                     rel=1e-7)
+
+
+def test_fixed_load_is_the_rollouts_own_loop():
+    kp, kd = _gains()
+    p = Plant(m_m=M, b_m=B, k_s=K, F_sat=1350.0, V_sat=0.25)
+    ctl = R.Controller(sample_rate_hz=1000.0, delay_samples=1)
+    own = float(R.sampled_spectral_radius_one(p, model.Gains(kp, kd), ctl))
+    r = float(coupled.radius(M, B, K, kp, kd, 1.0, math.inf, 0.0, 1e-3, 0.0, 1))
+    assert r == pytest.approx(own, rel=1e-9)
+    assert r < 1  # stable on a fixed load ...
+    # ... and not on a light free one (the case the fixed-load check misses).
+    assert float(coupled.radius(M, B, K, kp, kd, 0.5, 0.0, 0.0, 1e-3, 0.0, 1)) > 1
+
+
+def test_grid_misses_no_instability_between_its_points():
+    """Refining the load grid 8x (mass and stiffness) finds no design unstable that the
+    study-sized grid calls stable, over a spread of gains and loads."""
+    designs = [_gains(f, z) for f in (20, 35, 50) for z in (0.7, 1.0)]
+    cols = {"m_m": np.full(6, M), "b_m": np.full(6, B), "k_s": np.full(6, K),
+            "K_p": np.array([g[0] for g in designs]), "K_d": np.array([g[1] for g in designs])}
+    coarse = coupled.LoadRange((0.01, 100.0), 24, (0.0, math.inf), 12, (0.0,))
+    fine = coupled.LoadRange((0.01, 100.0), 24 * 8, (0.0, math.inf), 12 * 8, (0.0,))
+    for fs in (1000.0, 2000.0):
+        a = coupled.worst_radius(cols, coarse, 1 / fs, 0.0, 1)[0]
+        b = coupled.worst_radius(cols, fine, 1 / fs, 0.0, 1)[0]
+        np.testing.assert_array_equal(a < 1, b < 1)
+        # and the coarse worst case is within 1 % of the fine one
+        np.testing.assert_allclose(a, b, rtol=1e-2)
+
+
+def test_study_counts_coupled_stability(tmp_path):
+    """A [load] section adds the coupled_stability margin to the time-domain stage: counted
+    in the summary, its radius in pareto.csv, a light free load at 1 kHz with one sample of
+    delay rejecting designs the fixed-load check passes."""
+    import csv
+    import json
+
+    from sea_opt.cli import main
+
+    from .test_study_config import BASE
+
+    text = (BASE + "[verify]\nsample_rate_hz = 1000\ndelay_samples = 1\n"
+            "scenarios = [\"step\"]\nstep_horizon_s = 0.05\nreference_substeps = 4\n"
+            "reference_runs = 1\n"
+            "[load]\nmass_min_kg = 0.01\nmass_max_kg = 10\nmass_count = 8\n"
+            "stiffness_count = 4\n")
+    p = tmp_path / "study.toml"
+    p.write_text(text)
+    assert main(["run", str(p), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    t = json.loads((tmp_path / "o" / "summary.json").read_text())["time_domain"]
+    assert "coupled_stability" in t["failing_any_margin"]
+    assert t["failing_any_margin"]["coupled_stability"] > 0
+    with open(tmp_path / "o" / "pareto.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    for r in rows:
+        assert float(r["coupled_radius"]) < 1 and float(r["rollout_sampled_radius"]) < 1
+        assert r["impedance_passive_continuous"] == "1"
+
+
+def test_bad_load_keys_name_the_key(tmp_path, capsys):
+    from .test_study_config import BASE, run_bad
+
+    err = run_bad(tmp_path, capsys, BASE + "[verify]\n[load]\nmass_max_kg = 1\n")
+    assert "load.mass_min_kg" in err
+    err = run_bad(tmp_path, capsys, BASE + "[verify]\n[load]\nmass_min_kg = 2\nmass_max_kg = 1\n")
+    assert "load.mass_min_kg" in err
+    err = run_bad(tmp_path, capsys, BASE + "[load]\nmass_min_kg = 1\nmass_max_kg = 2\n")
+    assert "[load]" in err and "[verify]" in err

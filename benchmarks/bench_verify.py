@@ -3,7 +3,8 @@ study, on >= 1e4 verified candidates.
 
 The robinson1999 study with a denser k_s grid (k_s_count = 1000) so that more than 1e4 designs
 are closed-form-feasible and every one is rolled out (mode 'all'). Both stages are timed in
-three states, each in a fresh process set up as `sea-opt` sets itself up (float64, the
+three states, and the time-domain stage split into its float32 screen (the stage as it was
+before confirmation) and the float64 confirmation (sea_opt.confirm), each in a fresh process set up as `sea-opt` sets itself up (float64, the
 persistent compilation cache of sea_opt.commands):
 - cold, empty cache: the first run on a machine (XLA compilation included);
 - cold, cache filled: a later `sea-opt run` of the same study (compiled programs loaded);
@@ -42,7 +43,10 @@ def measure(overrides: list[str]) -> dict:
         t1 = time.perf_counter()
         vr = verify.verify(s, s.verify, res.feasible_index, res.front_index)
         t2 = time.perf_counter()
-        out[label] = {"closed_form_s": t1 - t0, "time_domain_s": t2 - t1}
+        out[label] = {"closed_form_s": t1 - t0, "time_domain_s": t2 - t1,
+                      "screen_s": vr.timings["verify_screen_s"],
+                      "confirm_s": vr.timings["verify_confirm_s"],
+                      "confirmed": int(vr.confirmed.sum())}
     steps = sum(s.verify.controller.steps(getattr(s.verify, n).horizon_s)
                 for n in s.verify.scenarios)
     ctl = s.verify.controller
@@ -74,13 +78,17 @@ def main() -> None:
           f"{r['substeps']} sub-steps, f_s {r['rate_hz']:g} Hz; "
           f"{r['rejected']} rejected by the time domain")
     print(f"{'':22} {'closed-form stage [s]':>22} {'time-domain stage [s]':>22} {'ratio':>7}"
-          f" {'rollout control-steps/s':>24}")
+          f" {'rollout control-steps/s':>24} {'screen [s]':>11} {'confirm [s]':>12}")
     rows = [("cold, empty cache", runs[0]["cold"]), ("cold, cache filled", runs[1]["cold"]),
             ("warm", min(runs[0]["warm"], runs[1]["warm"], key=lambda x: x["time_domain_s"]))]
     for label, t in rows:
         tc, tv = t["closed_form_s"], t["time_domain_s"]
         print(f"{label:22} {tc:22.2f} {tv:22.2f} {tv / tc:7.2f} "
-              f"{r['verified'] * r['steps'] / tv:24.3g}")
+              f"{r['verified'] * r['steps'] / tv:24.3g} {t['screen_s']:11.2f} "
+              f"{t['confirm_s']:12.2f}")
+    print(f"screen = the stage before confirmation (float32, {r['substeps']} sub-steps, one run "
+          f"per design); confirm = float64 re-runs of {runs[0]['warm']['confirmed']} designs "
+          f"at verify.reference_substeps over verify.reference_runs runs (sea_opt.confirm)")
 
 
 if __name__ == "__main__":

@@ -4,7 +4,8 @@ study, on >= 1e4 verified candidates.
 The robinson1999 study with a denser k_s grid (k_s_count = 1000) so that more than 1e4 designs
 are closed-form-feasible and every one is rolled out (mode 'all'). Both stages are timed in
 three states, and the time-domain stage split into its float32 screen (the stage as it was
-before confirmation) and the float64 confirmation (sea_opt.confirm), each in a fresh process set up as `sea-opt` sets itself up (float64, the
+before confirmation) and the float64 confirmation (sea_opt.confirm), each in a fresh
+process set up as `sea-opt` sets itself up (float64, the
 persistent compilation cache of sea_opt.commands):
 - cold, empty cache: the first run on a machine (XLA compilation included);
 - cold, cache filled: a later `sea-opt run` of the same study (compiled programs loaded);

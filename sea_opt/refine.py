@@ -1030,7 +1030,8 @@ def verify_designs(s: sweep.Setup, vs, combo: np.ndarray, values: np.ndarray):
     n = int(combo.size)
     cols = verify.plant_columns(s, combo, values[:, 0], values[:, 1], values[:, 2])
     keys = (ds.size + np.arange(n, dtype=np.int64)).astype(np.uint32)
-    st = verify.screen_and_confirm(vs, cols, keys)
+    st = verify.screen_and_confirm(vs, cols, keys,
+                                   front_rows=lambda G, met, passed: np.arange(n))
     G = st["G"]
     return verify.VerifyResult(mode="refined", index=np.arange(n, dtype=np.int64),
                                metrics=st["met"], margins=G,

@@ -28,6 +28,7 @@ depend on which other designs are verified. Units: SI inside (N, m, s; rotary N 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from functools import partial
@@ -714,7 +715,9 @@ def design_trajectories(s, vs: VerifySettings, combo: np.ndarray, values: np.nda
     N m/rad], g1, g2) in the study's gain mode, SI) for every scenario (numpy arrays, batch
     first), plus the designs' F_sat and V_sat for drawing the saturation limit, the
     sampled-loop spectral radius and (`rollout_metrics`) the rollout metrics of these runs.
-    Design i's sensor noise is seeded by fold_in(seed, keys[i]): pass the key its verdict
+    The run drawn is the first of the designs' float64 confirmation runs (sea_opt.confirm;
+    its verdict is the mean over verify.reference_runs such runs).
+    Design i's sensor noise is seeded from keys[i]: pass the key its verdict
     was computed with (`VerifyResult.noise_keys`, or the flat index of a grid design) so
     that the trajectory drawn is the one judged."""
     if np.asarray(combo).size == 0:
@@ -722,8 +725,17 @@ def design_trajectories(s, vs: VerifySettings, combo: np.ndarray, values: np.nda
     values = np.asarray(values, dtype=np.float64)
     cols = plant_columns(s, np.asarray(combo, dtype=np.int64), values[:, 0], values[:, 1],
                          values[:, 2])
-    roll, radius, trajs = rollout_columns(vs, cols, np.asarray(keys, dtype=np.uint32),
-                                          keep_trajectory=True)
+    # The confirmation's first run (sea_opt.confirm): float64, the reference step, the
+    # sensor's quantizer phase drawn from the run's key.
+    from .confirm import reference_keys
+
+    ref_keys = reference_keys(np.asarray(keys, dtype=np.uint32), vs.reference_runs)
+    ctl = dataclasses.replace(vs.controller, substeps=vs.reference_substeps)
+    quantized = vs.sensor.quantization_N > 0 or vs.sensor.deflection_resolution_m > 0
+    sensor = dataclasses.replace(vs.sensor, random_quantizer_phase=quantized)
+    roll, radius, trajs = rollout_columns(vs, cols, ref_keys[::vs.reference_runs],
+                                          keep_trajectory=True, controller=ctl,
+                                          dtype=np.float64, sensor=sensor)
     out = {name: {k: np.asarray(getattr(t, k)) for k in t.__dataclass_fields__}
            for name, t in trajs.items()}
     out["F_sat"] = cols["F_sat"]

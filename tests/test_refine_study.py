@@ -162,15 +162,17 @@ def test_refine_off_by_default(tmp_path):
 def test_verify_designs_matches_the_grid_path(tmp_path):
     # Outside truth for the refined path of the time-domain stage: sea_opt.verify's own
     # rollouts of grid designs. The same designs given as (pair, values) must give the same
-    # metrics. Noise off (the noise keys differ by construction), so the runs are identical
-    # computations: equality to float32 rounding (1e-6 relative).
+    # metrics. Noise and quantization off (the noise keys differ by construction), so the
+    # screens and the float64 confirmations are identical computations: equality to rounding
+    # (1e-6 relative).
     text = BASE + ("[verify]\nsample_rate_hz = 1000\nstep_horizon_s = 0.05\n"
                    "scenarios = [\"step\", \"stiction\"]\n")
     p = write(tmp_path, text)
     s = sweep.setup(load_config(p), p)
     index = np.array([15, 39, 50], dtype=np.int64)
-    roll, radius, cols, _ = verify.run_rollouts(s, s.verify, index)
-    G, met = verify.margins_and_metrics(s.verify, roll, radius, cols)
+    cols = verify._plants(s, index)
+    st = verify.screen_and_confirm(s.verify, cols, index.astype(np.uint32))
+    G, met = st["G"], st["met"]
     combo, values = refine.grid_values(s.space, index)
     vr = refine.verify_designs(s, s.verify, combo, values)
     for k in ("step_overshoot", "step_settling_time_s", "static_error", "sampled_radius"):
@@ -265,7 +267,7 @@ def test_refined_chosen_row_reproduces_model(chosen_run):
                            ("impedance_max_N_per_m", float(m.impedance_max)),
                            ("stiction_error_N", float(m.stiction_error))):
             assert value == pytest.approx(float(row[key]), rel=1e-12), key
-        assert row["status"] == "ok" and row["rollout_verdict"] == "pass"
+        assert row["status"] == "ok" and row["rollout_verdict"].startswith("pass")
 
 
 def test_chosen_plots_exist_and_run_is_deterministic(chosen_run):
@@ -293,7 +295,8 @@ def test_refined_chosen_trajectory_is_the_one_judged(tmp_path):
     # computed with: the rollout metrics of the trajectory run equal the judged ones (same
     # float32 computation in another batch size: 1e-6 relative), and another key (sensor
     # noise on) gives another run.
-    p = write(tmp_path, CHOSEN)
+    # One confirmation run per design, so the judged metric is that run's (sea_opt.confirm).
+    p = write(tmp_path, CHOSEN.replace("[verify]\n", "[verify]\nreference_runs = 1\n", 1))
     s = sweep.setup(load_config(p), p)
     res = sweep.run_sweep(s, collect_feasible=s.verify.max_candidates)
     vr = verify.verify(s, s.verify, res.feasible_index, res.front_index)

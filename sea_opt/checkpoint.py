@@ -27,7 +27,7 @@ import numpy as np
 from .errors import UserError
 from .io import atomic_file
 
-FORMAT = 1
+FORMAT = 2
 """Checkpoint layout version (part of the key)."""
 
 META = "_meta"

@@ -279,6 +279,26 @@ def _batched_kernel(shape, targets: bool, objective_names: tuple[str, ...], cont
 # The sweep
 
 
+@dataclass(frozen=True)
+class PairCounts:
+    """Per (motor, transmission) pair (rows in DesignSpace.combos order): valid candidates,
+    feasible ones, and the valid ones violating each constraint (columns: constraint names)."""
+
+    valid: np.ndarray
+    feasible: np.ndarray
+    violations: np.ndarray
+
+
+def _count_pairs(st: _State, combo: np.ndarray, valid: np.ndarray, feas: np.ndarray,
+                 viol: np.ndarray) -> None:
+    """Add one chunk's per-pair counts to the running state (combo: pair of each row)."""
+    n_pairs = st.pair_valid.size
+    st.pair_valid += np.bincount(combo[valid], minlength=n_pairs)
+    st.pair_feasible += np.bincount(combo[feas], minlength=n_pairs)
+    for j in range(viol.shape[1]):
+        st.pair_violations[:, j] += np.bincount(combo[viol[:, j]], minlength=n_pairs)
+
+
 @dataclass
 class SweepResult:
     n: int
@@ -286,6 +306,7 @@ class SweepResult:
     n_feasible: int
     violations: dict[str, int]
     sole_violations: dict[str, int]
+    pair_counts: PairCounts
     front_index: np.ndarray
     front_f: np.ndarray
     sample_index: np.ndarray
@@ -371,11 +392,17 @@ def _trim_heap() -> None:
 class _State:
     """The running state of a sweep: everything a checkpoint holds and a resume restores."""
 
-    def __init__(self, n_constraints: int, n_objectives: int, collect: bool) -> None:
+    def __init__(self, n_constraints: int, n_objectives: int, collect: bool,
+                 n_pairs: int = 1) -> None:
         self.start = 0
         self.n_valid = self.n_feasible = 0
         self.violations = np.zeros(n_constraints, dtype=np.int64)
         self.sole = np.zeros(n_constraints, dtype=np.int64)
+        # Per (motor, transmission) pair: valid candidates, feasible ones, and the valid ones
+        # violating each constraint (to say which constraints emptied a pair).
+        self.pair_valid = np.zeros(n_pairs, dtype=np.int64)
+        self.pair_feasible = np.zeros(n_pairs, dtype=np.int64)
+        self.pair_violations = np.zeros((n_pairs, n_constraints), dtype=np.int64)
         self.front_i = np.empty(0, dtype=np.int64)
         self.front_f = np.empty((0, n_objectives))
         self.buf_i: list[np.ndarray] = []
@@ -395,6 +422,8 @@ class _State:
                 "evaluate_s": self.t_eval, "pareto_s": self.t_front}
         arrays = {
             "violations": self.violations, "sole_violations": self.sole,
+            "pair_valid": self.pair_valid, "pair_feasible": self.pair_feasible,
+            "pair_violations": self.pair_violations,
             "front_index": self.front_i, "front_f": self.front_f,
             "buffer_index": np.concatenate([np.empty(0, dtype=np.int64), *self.buf_i]),
             "buffer_f": np.concatenate([np.empty((0, k)), *self.buf_f]),
@@ -413,6 +442,8 @@ class _State:
         self.buffered = int(meta["buffered"])
         self.t_eval, self.t_front = float(meta["evaluate_s"]), float(meta["pareto_s"])
         self.violations, self.sole = a["violations"], a["sole_violations"]
+        self.pair_valid, self.pair_feasible = a["pair_valid"], a["pair_feasible"]
+        self.pair_violations = a["pair_violations"]
         self.front_i, self.front_f = a["front_index"], a["front_f"]
         self.buf_i, self.buf_f = [a["buffer_index"]], [a["buffer_f"]]
         self.samp_i, self.samp_f = [a["sample_index"]], [a["sample_f"]]
@@ -445,7 +476,8 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
     arrays = batching.replicate(space.device_arrays(ds), sharding)
     stride = max(1, math.ceil(n / s.config["outputs"]["plot_sample"]))
     names = s.constraint_names
-    st = _State(len(names), len(s.objectives), collect_feasible > 0)
+    st = _State(len(names), len(s.objectives), collect_feasible > 0, ds.shape[0])
+    per_pair = int(np.prod(ds.shape[1:], dtype=np.int64))
     merge_at = max(chunk, MERGE_ROWS)
     keep: dict[str, list] = {"index": [], "metrics": [], "margins": [], "status": []}
     if checkpoint is not None and (keep_candidates or jax.process_count() > 1):
@@ -491,6 +523,7 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
         one = viol.sum(axis=1) == 1
         st.sole += (viol & one[:, None]).sum(axis=0)
         st.n_feasible += int(feas.sum())
+        _count_pairs(st, idx[:m] // per_pair, valid, feas, viol)
         if st.feas_i is not None:
             st.feas_i = (None if st.n_feasible > collect_feasible
                          else st.feas_i + [idx[:m][feas]])
@@ -543,6 +576,7 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
         n=n, n_valid=st.n_valid, n_feasible=st.n_feasible,
         violations=dict(zip(names, map(int, st.violations), strict=True)),
         sole_violations=dict(zip(names, map(int, st.sole), strict=True)),
+        pair_counts=PairCounts(st.pair_valid, st.pair_feasible, st.pair_violations),
         front_index=st.front_i[order], front_f=st.front_f[order],
         sample_index=np.concatenate([np.empty(0, dtype=np.int64), *st.samp_i]),
         sample_f=np.concatenate([np.empty((0, k)), *st.samp_f]),
@@ -967,6 +1001,7 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     # The refinement block's two hypervolumes keep the sweep front's normalization.
     grid_ideal = res.front_f.min(axis=0) if res.front_f.size else None
     grid_nadir = res.front_f.max(axis=0) if res.front_f.size else None
+    nothing = _nothing_feasible(s, res, verify_summary, int(front_f.shape[0]))
     t_plots = time.perf_counter()
     rss_post = _rss()
     with atomic_directory(out_dir) as tmp:
@@ -1037,6 +1072,7 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             "candidates": res.n, "valid": res.n_valid, "feasible": res.n_feasible,
             "violations": res.violations, "sole_violations": res.sole_violations,
             "front_size": int(front_f.shape[0]),
+            **({} if nothing is None else {"nothing_feasible": nothing}),
             "objectives": {n: {"sense": OBJECTIVES[n][0], "unit": OBJECTIVES[n][1]}
                            for n in s.objectives},
             "normalization": None if ideal is None else {
@@ -1076,6 +1112,10 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             f"{k} {v}" for k, v in res.violations.items() if v),
         f"results and plots in {out_dir}/",
     ]
+    if nothing is not None:
+        from . import infeasibility
+
+        lines[2:2] = infeasibility.lines(nothing)
     if res.resumed_from:
         lines.insert(1, f"resumed from {ck.path} at candidate {res.resumed_from}")
     if verify_summary is not None:
@@ -1092,6 +1132,23 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         lines.insert(2, f"k_s intervals: {len(open_rows)} of {len(intervals.rows)} "
                         "(motor, transmission, omega_c, zeta_c) open (ks_intervals.csv)")
     return StudySummary(out_dir=out_dir, lines=lines)
+
+
+def _nothing_feasible(s: Setup, res: SweepResult, verify_summary: dict | None,
+                      front_size: int) -> dict | None:
+    """The summary's explanation when the front is empty (None otherwise)."""
+    if front_size:
+        return None
+    from . import infeasibility
+
+    if res.n_feasible and verify_summary is not None:
+        return infeasibility.time_domain(verify_summary)
+    if res.n_feasible:
+        return None
+    labels = [f"{c.motor} + {c.transmission}" for c in s.space.combos]
+    pc = res.pair_counts
+    return infeasibility.explain(s.constraint_names, labels, pc.valid, pc.violations,
+                                 res.n - res.n_valid)
 
 
 @dataclass(frozen=True)

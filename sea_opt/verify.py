@@ -47,6 +47,7 @@ from .rollout import (
     Controller,
     Friction,
     Limits,
+    RolloutMetrics,
     Sensor,
     rollout_one,
     sampled_spectral_radius_one,
@@ -425,8 +426,16 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
                           met.__dataclass_fields__})
             if keep_trajectory:
                 trajs[name] = jax.device_get(traj)
-        out[name] = {f: np.concatenate([q[f] for q in parts]) for f in parts[0]} if parts else {}
+        if parts:
+            out[name] = {f: np.concatenate([q[f] for q in parts]) for f in parts[0]}
+        else:  # no design to roll out (nothing feasible): empty columns, same names
+            out[name] = {f: np.empty(0, dtype=np.float32) for f in _ROLLOUT_FIELDS}
+            out[name]["status"] = np.empty(0, dtype=np.int32)
+            out[name]["spring_limit_hit"] = np.empty(0, dtype=bool)
     return out, np.concatenate(radius) if radius else np.empty(0), trajs
+
+
+_ROLLOUT_FIELDS = tuple(RolloutMetrics.__dataclass_fields__)
 
 
 def _pad(sl: np.ndarray, size: int) -> np.ndarray:

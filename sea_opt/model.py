@@ -191,8 +191,14 @@ def _safe(cond: Array, x: Array, fallback: float = 1.0) -> Array:
 
 
 def _larger_root(p: Array, q: Array) -> Array:
-    """Larger root of u² + p u + q = 0 when q ≤ 0 (so it is real and ≥ 0), without cancellation."""
-    sq = jnp.sqrt(jnp.maximum(p * p - 4.0 * q, 0.0))
+    """Larger root of u² + p u + q = 0 when q ≤ 0 (so it is real and ≥ 0), without cancellation.
+
+    The discriminant is formed scaled by s = max(|p|, 2√−q), so p² never overflows (a tiny
+    m_m makes p ~ B² huge while the root stays ordinary)."""
+    s = jnp.maximum(jnp.abs(p), 2.0 * jnp.sqrt(jnp.maximum(-q, 0.0)))
+    s = _safe(s > 0, s)
+    ps = p / s
+    sq = s * jnp.sqrt(jnp.maximum(ps * ps - 4.0 * (q / s) / s, 0.0))
     positive_p = p > 0
     via_product = -2.0 * q / _safe(positive_p, p + sq)
     direct = 0.5 * (sq - p)
@@ -223,30 +229,27 @@ def closed_loop_bandwidth(omega_n: Scalar, Omega: Scalar, B: Scalar, Gamma: Scal
     return omega_n * jnp.sqrt(u)
 
 
-def _closed_loop_gain_sq(u: Array, Omega: Scalar, B: Scalar, Gamma: Scalar) -> Array:
-    d = Gamma + B
-    return (Gamma**2 * u + Omega**4) / ((Omega**2 - u) ** 2 + d * d * u)
-
-
-def _impedance_sq(u: Array, Omega: Scalar, B: Scalar, Gamma: Scalar) -> Array:
-    d = Gamma + B
-    return u * (u + B**2) / ((Omega**2 - u) ** 2 + d * d * u)
-
-
 def closed_loop_peak(Omega: Scalar, B: Scalar, Gamma: Scalar) -> Array:
     """max over ω ≥ 0 of |G_cl(jω)| [-].
 
-    d|G|²/du ∝ −(a u² + 2c u − c(a − e)) with a = Γ², c = Ω⁴, e = D² − 2Ω²: a peak above the
-    DC value 1 exists iff a > e, at u* = c(a−e)/(c + √(c² + a c (a−e))).
+    d|G|²/du ∝ −(a u² + 2c u − c h) with a = Γ², c = Ω⁴, h = a − (D² − 2Ω²) = 2Ω² − B(2Γ + B):
+    a peak above the DC value 1 exists iff h > 0, at u* = Ω² h/(Ω² + R), R = √(Ω⁴ + a h).
+    The resonance gap Ω² − u* = Ω² (R − X)/(Ω² + R), X = Ω² − B(2Γ + B), is formed without
+    cancellation (R − X = h D²/(R + X) for X > 0), so a lightly damped loop keeps its
+    accuracy in float32.
     """
     d = Gamma + B
+    o2 = Omega**2
     a = Gamma**2
-    c = Omega**4
-    e = d * d - 2.0 * Omega**2
-    has_peak = a > e
-    a_minus_e = _safe(has_peak, a - e)
-    u_star = c * a_minus_e / (c + jnp.sqrt(c * c + a * c * a_minus_e))
-    peak_sq = _closed_loop_gain_sq(u_star, Omega, B, Gamma)
+    h = 2.0 * o2 - B * (2.0 * Gamma + B)
+    has_peak = h > 0
+    h = _safe(has_peak, h)
+    r = jnp.sqrt(o2 * o2 + a * h)
+    x = o2 - B * (2.0 * Gamma + B)
+    r_minus_x = jnp.where(x > 0, h * d * d / _safe(x > 0, r + x), r - x)
+    u_star = o2 * h / (o2 + r)
+    gap = o2 * r_minus_x / (o2 + r)
+    peak_sq = (a * u_star + o2 * o2) / (gap * gap + d * d * u_star)
     return jnp.where(has_peak, jnp.sqrt(peak_sq), 1.0)
 
 
@@ -254,19 +257,29 @@ def impedance_maximum(k_s: Scalar, omega_n: Scalar, Omega: Scalar, B: Scalar, Ga
                       omega_band: Scalar) -> Array:
     """max over 0 ≤ ω ≤ ω_band of |F_l/x_l| = k_s |Z_cl| [N/m] (eqs 6, 11).
 
-    d|Z_cl|²/du ∝ (e − B²) u² + 2c u + B² c with c = Ω⁴, e = D² − 2Ω²: |Z| rises from 0 and,
-    when B² > e, peaks once at u* = (c + √(c² + (B² − e) B² c))/(B² − e); else it rises
-    monotonically to 1. The band maximum is at min(u*, U_band).
+    d|Z_cl|²/du ∝ −g u² + 2c u + B² c with c = Ω⁴, g = B² − D² + 2Ω² = 2Ω² − Γ(Γ + 2B): |Z|
+    rises from 0 and, when g > 0, peaks once at u* = Ω² (Ω² + Y)/g, Y = √(Ω⁴ + g B²); else it
+    rises monotonically to 1. The band maximum is at min(u*, U_band). At the peak the
+    resonance gap Ω² − u* = −Ω² D²/(X + Y), X = Ω² − Γ(Γ + 2B), is formed without
+    cancellation (X + Y = g D²/(Y − X) for X < 0), which keeps lightly damped loops accurate
+    in float32.
     """
     d = Gamma + B
-    c = Omega**4
-    e = d * d - 2.0 * Omega**2
+    o2 = Omega**2
     u_band = (omega_band / omega_n) ** 2
-    has_peak = B**2 > e
-    gap = _safe(has_peak, B**2 - e)
-    u_star = (c + jnp.sqrt(c * c + gap * B**2 * c)) / gap
-    u_eval = jnp.where(has_peak, jnp.minimum(u_star, u_band), u_band)
-    return k_s * jnp.sqrt(_impedance_sq(u_eval, Omega, B, Gamma))
+    g = 2.0 * o2 - Gamma * (Gamma + 2.0 * B)
+    has_peak = g > 0
+    g = _safe(has_peak, g)
+    x = o2 - Gamma * (Gamma + 2.0 * B)
+    y = jnp.sqrt(o2 * o2 + g * B * B)
+    x_plus_y = jnp.where(x < 0, g * d * d / _safe(x < 0, y - x), x + y)
+    u_star = o2 * (o2 + y) / g
+    at_peak = has_peak & (u_star <= u_band)
+    u_eval = jnp.where(at_peak, u_star, u_band)
+    # Ω² − u: from the gap above at the peak, else the plain difference (off resonance).
+    gap = jnp.where(at_peak, -o2 * d * d / _safe(at_peak, x_plus_y), o2 - u_eval)
+    z_sq = u_eval * (u_eval + B * B) / (gap * gap + d * d * u_eval)
+    return k_s * jnp.sqrt(z_sq)
 
 
 def stiction_error(stiction_force: Scalar, K_p: Scalar) -> Array:
@@ -298,7 +311,10 @@ STATUS_UNSTABLE = 1 << 7
 """Closed loop not asymptotically stable: Γ + B ≤ 0 (the characteristic polynomial's damping)."""
 
 STATUS_NON_FINITE = 1 << 8
-"""Inputs valid but a metric came out non-finite (overflow or underflow of the arithmetic)."""
+"""Inputs valid but a metric cannot be computed accurately in the arithmetic's precision: it
+came out non-finite, or a squared group it is formed from (B_emf², (Γ + B)², Γ², Ω⁴) overflows,
+or ω_n underflows to 0. Within those bounds the closed forms above are accurate (they are
+scaled and cancellation-free), so this bit is the whole of the range limit."""
 
 
 def input_flags(plant: Plant, gains: Gains) -> Array:
@@ -331,7 +347,10 @@ def status_flags(plant: Plant, gains: Gains, m: Metrics) -> Array:
     unstable = (m.groups.Gamma + m.groups.B) <= 0
     values = (m.lfb, m.cl_bandwidth, m.cl_peak, m.impedance_max, m.stiction_error,
               m.groups.omega_n, m.groups.B_emf, m.groups.zeta_c)
-    finite = jnp.all(jnp.stack([jnp.isfinite(v) for v in values]))
+    g = m.groups
+    squares = (g.B_emf**2, (g.Gamma + g.B) ** 2, g.Gamma**2, g.Omega**4)
+    finite = (jnp.all(jnp.stack([jnp.isfinite(v) for v in (*values, *squares)]))
+              & (g.omega_n > 0))
     flags = flags | jnp.where((flags == 0) & unstable, jnp.int32(STATUS_UNSTABLE), jnp.int32(0))
     flags = flags | jnp.where((flags == 0) & ~finite, jnp.int32(STATUS_NON_FINITE), jnp.int32(0))
     return flags
@@ -350,7 +369,8 @@ def describe_status(flags: int) -> str:
     if flags & STATUS_UNSTABLE:
         reasons.append("unstable closed loop (Gamma + B <= 0)")
     if flags & STATUS_NON_FINITE:
-        reasons.append("numerically invalid (non-finite metric)")
+        reasons.append("numerically invalid (a metric or a squared group is outside the "
+                       "range of the arithmetic's precision)")
     return "; ".join(reasons)
 
 

@@ -104,7 +104,8 @@ def evaluate_arrays(columns: Mapping[str, np.ndarray],
     if dtype is np.float64 and not jax.config.jax_enable_x64:
         raise UserError("precision float64 needs jax_enable_x64; "
                         "call jax.config.update('jax_enable_x64', True) first")
-    inputs = [np.asarray(columns[c], dtype=dtype) for c in INPUT_COLUMNS]
+    with np.errstate(over="ignore", under="ignore"):  # out-of-range values: flagged per row
+        inputs = [np.asarray(columns[c], dtype=dtype) for c in INPUT_COLUMNS]
     static = (dtype(settings.force_required), dtype(settings.stiction_force),
               dtype(settings.impedance_band_hz * TWO_PI))
     return chunked_map(_batched, inputs, settings.chunk_size, static=static)
@@ -156,6 +157,7 @@ def _evaluate_chunk(cells: dict[str, list[str]], header: list[str],
         # A cell that is not a number at all is named with its text.
         for i in np.flatnonzero(unparsable[c]):
             status[i] = f"{status[i]}; {c} is not a number ({cells[c][i].strip()!r})"
+    _name_range_errors(values, settings.precision, flags, status)
     ok = flags == 0
     out_columns = [cells[h] for h in header]
     for c in OUTPUT_COLUMNS:
@@ -163,6 +165,25 @@ def _evaluate_chunk(cells: dict[str, list[str]], header: list[str],
     out_columns.append(status.tolist())
     fh.write(csv_text(out_columns))
     return int(ok.sum())
+
+
+def _name_range_errors(values: dict[str, np.ndarray], precision: str, flags: np.ndarray,
+                      status: np.ndarray) -> None:
+    """Rows with an input the precision cannot hold (|x| above its largest number, or a
+    non-zero |x| below its smallest) say so instead of 'invalid'; flags are set for them."""
+    info = np.finfo(PRECISIONS[precision])
+    bad_rows: dict[int, list[str]] = {}
+    for c in INPUT_COLUMNS:
+        v = values[c]
+        with np.errstate(invalid="ignore"):
+            out = np.isfinite(v) & ((np.abs(v) > info.max)
+                                    | ((v != 0) & (np.abs(v) < info.smallest_subnormal)))
+        for i in np.flatnonzero(out):
+            bad_rows.setdefault(int(i), []).append(f"{c} = {float(v[i]):g}")
+    for i, named in bad_rows.items():
+        flags[i] |= 1 << INPUT_COLUMNS.index(named[0].split(" ")[0])
+        status[i] = (f"{', '.join(named)} outside the {precision} range "
+                     f"(|x| <= {float(info.max):.3g}); use --precision float64")
 
 
 _GROUP_COLUMNS = ("omega_n", "omega_c", "Omega", "B", "B_emf", "Gamma", "zeta_c")

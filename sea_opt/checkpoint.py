@@ -77,9 +77,15 @@ def _read(path: Path, header_only: bool) -> tuple[dict, dict[str, np.ndarray]]:
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(bytes(z[META]).decode())
             arrays = {} if header_only else {k: z[k] for k in z.files if k != META}
-    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
-        raise UserError(f"{path}: not a readable sea-opt checkpoint ({exc}); delete it to "
-                        "start over") from None
+    except OSError as exc:
+        raise UserError(f"{path}: cannot read the checkpoint ({exc.strerror or exc}); delete "
+                        "it to start over") from None
+    except KeyError:
+        raise UserError(f"{path}: not a sea-opt checkpoint (an .npz archive without a sea-opt "
+                        "header); delete it to start over") from None
+    except (ValueError, EOFError, zipfile.BadZipFile, UnicodeDecodeError):
+        raise UserError(f"{path}: not a sea-opt checkpoint (not a readable .npz archive); "
+                        "delete it to start over") from None
     if not isinstance(meta, dict):
         raise UserError(f"{path}: not a sea-opt checkpoint (no header); delete it to start over")
     return meta, arrays

@@ -10,20 +10,21 @@ from __future__ import annotations
 import argparse
 import importlib
 import sys
+import warnings
 from collections.abc import Sequence
 
-from .errors import UserError
+from .errors import Interrupted, UserError
 
 COMMANDS = ("evaluate", "run", "catalog", "fit", "simulate")
 """Subcommand modules under sea_opt.commands, in the order `--help` lists them."""
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse with exit status 2 and a one-line message for bad flags (its own default is 2)."""
+    """argparse with exit status 2 and one line for a bad flag: the message and where to find
+    the usage (not the whole usage block)."""
 
     def error(self, message: str) -> None:  # noqa: D102
-        self.print_usage(sys.stderr)
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -46,14 +47,37 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    with warnings.catch_warnings():
+        # Out-of-range arithmetic is flagged per row in `status`; NumPy's RuntimeWarnings
+        # (overflow, invalid value) are not messages for the user.
+        warnings.simplefilter("ignore", RuntimeWarning)
+        try:
+            return int(args.func(args) or 0)
+        except UserError as exc:
+            print(f"sea-opt {args.command}: error: {exc}", file=sys.stderr)
+            return 2
+        except Interrupted as exc:
+            print(f"sea-opt {args.command}: {exc.message}", file=sys.stderr)
+            return 130
+        except KeyboardInterrupt:
+            print(f"sea-opt {args.command}: interrupted; no result was written (previous "
+                  "results are untouched)", file=sys.stderr)
+            return 130
+        except BrokenPipeError:
+            # The reader went away (`sea-opt catalog | head -1`): stop quietly, as cat does.
+            _silence_stdout()
+            return 141  # 128 + SIGPIPE, what a shell reports for a tool cut off this way
+
+
+def _silence_stdout() -> None:
+    """Point stdout at /dev/null so the interpreter's final flush does not raise again."""
+    import os
+
     try:
-        return int(args.func(args) or 0)
-    except UserError as exc:
-        print(f"sea-opt {args.command}: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print(f"sea-opt {args.command}: interrupted; nothing was written", file=sys.stderr)
-        return 130
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError, AttributeError):
+        pass
 
 
 if __name__ == "__main__":

@@ -13,3 +13,12 @@ class UserError(ValueError):
 
 class ConfigError(UserError):
     """A study config key that is unknown, mistyped, missing or physically impossible."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C, caught where the work could be saved; the message says what was written and
+    how to continue."""
+
+    def __init__(self, message: str) -> None:
+        super().__init__(message)
+        self.message = message

@@ -22,11 +22,14 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
-import jax
 import numpy as np
 
-from ._types import TWO_PI
+from ._types import TWO_PI, pytree_dataclass
+
+if TYPE_CHECKING:
+    import jax
 
 SPRING_EFFECTIVE_MASS_FRACTION = 1.0 / 3.0
 
@@ -186,7 +189,7 @@ def _is_concrete(x) -> bool:
     return isinstance(x, int | float | np.ndarray | np.generic)
 
 
-@jax.tree_util.register_dataclass
+@pytree_dataclass
 @dataclass(frozen=True)
 class Plant:
     """The paper's lumped plant (Fig. 2), SI units; fields may be scalars or batched arrays.

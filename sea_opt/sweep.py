@@ -498,75 +498,77 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
             print(f"note: {checkpoint.path} exists; starting over (pass --resume to continue "
                   "from it); it will be replaced", file=sys.stderr)
     last_save = time.perf_counter()
-    show = not quiet and sys.stderr.isatty()
-    bar = None
-    if show:
-        from tqdm import tqdm
+    from .progress import Progress
 
-        bar = tqdm(total=n, initial=st.start, unit="cand", unit_scale=True, file=sys.stderr,
-                   desc=s.config["study"]["name"])
-    for start in range(st.start, n, chunk):
-        stop = min(start + chunk, n)
-        idx = np.arange(start, start + chunk, dtype=np.int64)
-        idx[stop - start:] = start  # pad: reuse one compiled shape, padded rows dropped below
-        ta = time.perf_counter()
-        metrics, g, status, f, feas = batching.fetch(
-            kernel(batching.shard_batch(idx, sharding), arrays, s.req, s.lim,
-                   s.sensor_resolution))
-        st.t_eval += time.perf_counter() - ta
-        m = stop - start
-        g, status, f, feas = g[:m], status[:m], f[:m], feas[:m]
-        valid = status == 0
-        st.n_valid += int(valid.sum())
-        viol = (g > 0) & valid[:, None]
-        st.violations += viol.sum(axis=0)
-        one = viol.sum(axis=1) == 1
-        st.sole += (viol & one[:, None]).sum(axis=0)
-        st.n_feasible += int(feas.sum())
-        _count_pairs(st, idx[:m] // per_pair, valid, feas, viol)
-        if st.feas_i is not None:
-            st.feas_i = (None if st.n_feasible > collect_feasible
-                         else st.feas_i + [idx[:m][feas]])
-        tb = time.perf_counter()
-        if feas.any():
-            # Filter the chunk's own front first, buffer it, and merge with the running front
-            # when the buffer is full (bounded: at most `merge_at` rows wait).
-            mask = pareto.non_dominated(f[feas])
-            st.buf_i.append(idx[:m][feas][mask])
-            st.buf_f.append(f[feas][mask])
-            st.buffered += int(mask.sum())
-        if st.buffered >= merge_at or (stop == n and st.buffered):
-            cand_i = np.concatenate([st.front_i, *st.buf_i])
-            cand_f = np.concatenate([st.front_f, *st.buf_f])
-            mask = pareto.non_dominated(cand_f)
-            st.front_i, st.front_f = cand_i[mask], cand_f[mask]
-            st.buf_i, st.buf_f, st.buffered = [], [], 0
-        st.t_front += time.perf_counter() - tb
-        pick = (idx[:m] % stride) == 0
-        st.samp_i.append(idx[:m][pick])
-        st.samp_f.append(np.where(np.isfinite(f[pick]), f[pick], np.nan))
-        st.samp_ok.append(feas[pick])
-        if keep_candidates:
-            keep["index"].append(idx[:m])
-            keep["metrics"].append(metrics[:m])
-            keep["margins"].append(g)
-            keep["status"].append(status)
-        st.start = stop
-        # The last chunk is checkpointed too when the sweep took longer than the interval:
-        # a failure in the stages after it then resumes without sweeping again.
-        now = time.perf_counter()
-        if checkpoint is not None and ((stop < n and now - last_save >= checkpoint.interval_s)
-                                       or (stop == n and now - t0 >= checkpoint.interval_s)):
-            meta, state = st.to_checkpoint()
-            ckpt.save(checkpoint.path, key, {**meta, "candidates": n, "chunk": chunk,
-                                             "devices": n_dev}, state)
-            last_save = time.perf_counter()
-        if (start // chunk) % TRIM_EVERY_CHUNKS == TRIM_EVERY_CHUNKS - 1:
-            _trim_heap()
-        if bar is not None:
+    bar = Progress(f"{s.config['study']['name']}: closed-form sweep", total=n, unit="candidates",
+                   quiet=quiet, initial=st.start)
+    stop_request = _InterruptAtChunkEnd()
+    try:
+        for start in range(st.start, n, chunk):
+            stop = min(start + chunk, n)
+            idx = np.arange(start, start + chunk, dtype=np.int64)
+            idx[stop - start:] = start  # pad: reuse one compiled shape, padded rows dropped below
+            ta = time.perf_counter()
+            metrics, g, status, f, feas = batching.fetch(
+                kernel(batching.shard_batch(idx, sharding), arrays, s.req, s.lim,
+                       s.sensor_resolution))
+            st.t_eval += time.perf_counter() - ta
+            m = stop - start
+            g, status, f, feas = g[:m], status[:m], f[:m], feas[:m]
+            valid = status == 0
+            st.n_valid += int(valid.sum())
+            viol = (g > 0) & valid[:, None]
+            st.violations += viol.sum(axis=0)
+            one = viol.sum(axis=1) == 1
+            st.sole += (viol & one[:, None]).sum(axis=0)
+            st.n_feasible += int(feas.sum())
+            _count_pairs(st, idx[:m] // per_pair, valid, feas, viol)
+            if st.feas_i is not None:
+                st.feas_i = (None if st.n_feasible > collect_feasible
+                             else st.feas_i + [idx[:m][feas]])
+            tb = time.perf_counter()
+            if feas.any():
+                # Filter the chunk's own front first, buffer it, and merge with the running front
+                # when the buffer is full (bounded: at most `merge_at` rows wait).
+                mask = pareto.non_dominated(f[feas])
+                st.buf_i.append(idx[:m][feas][mask])
+                st.buf_f.append(f[feas][mask])
+                st.buffered += int(mask.sum())
+            if st.buffered >= merge_at or (stop == n and st.buffered):
+                cand_i = np.concatenate([st.front_i, *st.buf_i])
+                cand_f = np.concatenate([st.front_f, *st.buf_f])
+                mask = pareto.non_dominated(cand_f)
+                st.front_i, st.front_f = cand_i[mask], cand_f[mask]
+                st.buf_i, st.buf_f, st.buffered = [], [], 0
+            st.t_front += time.perf_counter() - tb
+            pick = (idx[:m] % stride) == 0
+            st.samp_i.append(idx[:m][pick])
+            st.samp_f.append(np.where(np.isfinite(f[pick]), f[pick], np.nan))
+            st.samp_ok.append(feas[pick])
+            if keep_candidates:
+                keep["index"].append(idx[:m])
+                keep["metrics"].append(metrics[:m])
+                keep["margins"].append(g)
+                keep["status"].append(status)
+            st.start = stop
+            # The last chunk is checkpointed too when the sweep took longer than the interval:
+            # a failure in the stages after it then resumes without sweeping again.
+            now = time.perf_counter()
+            if checkpoint is not None and ((stop < n and now - last_save >= checkpoint.interval_s)
+                                           or (stop == n and now - t0 >= checkpoint.interval_s)):
+                meta, state = st.to_checkpoint()
+                ckpt.save(checkpoint.path, key, {**meta, "candidates": n, "chunk": chunk,
+                                                 "devices": n_dev}, state)
+                last_save = time.perf_counter()
+            if (start // chunk) % TRIM_EVERY_CHUNKS == TRIM_EVERY_CHUNKS - 1:
+                _trim_heap()
             bar.update(m)
-    if bar is not None:
-        bar.close()
+            if stop_request.requested:  # Ctrl-C: the state is whole here; save it and stop
+                bar.close("interrupted")
+                _raise_interrupted(s, st, n, chunk, n_dev, checkpoint, key)
+    finally:
+        stop_request.restore()
+    bar.close()
     order = np.argsort(st.front_i, kind="stable")
     cands = None
     if keep_candidates:
@@ -587,6 +589,51 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
         feasible_index=None if st.feas_i is None else np.concatenate(
             [np.empty(0, dtype=np.int64), *st.feas_i]),
         devices=n_dev, resumed_from=resumed_from)
+
+
+class _InterruptAtChunkEnd:
+    """The first Ctrl-C (SIGINT) during a sweep is held until the chunk in flight is done,
+    so the checkpoint written then is whole; a second one interrupts at once."""
+
+    def __init__(self) -> None:
+        import signal
+        import threading
+
+        self.requested = False
+        self._previous = None
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+
+    def _handler(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def restore(self) -> None:
+        import signal
+
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+
+def _raise_interrupted(s: Setup, st: _State, n: int, chunk: int, n_dev: int,
+                       checkpoint: Checkpointing | None, key: str | None) -> None:
+    """Write the checkpoint of an interrupted sweep (when the run checkpoints) and raise
+    Interrupted saying where it is and how to continue."""
+    from . import checkpoint as ckpt
+    from .errors import Interrupted
+
+    if checkpoint is None:
+        raise Interrupted(f"interrupted at candidate {st.start:,} of {n:,}; this run is not "
+                          "checkpointed (outputs.candidates_parquet or several processes), "
+                          "so nothing was written; previous results are untouched")
+    meta, state = st.to_checkpoint()
+    ckpt.save(checkpoint.path, key, {**meta, "candidates": n, "chunk": chunk,
+                                     "devices": n_dev}, state)
+    raise Interrupted(f"interrupted at candidate {st.start:,} of {n:,}; checkpoint written to "
+                      f"{checkpoint.path}; previous results are untouched; continue with the "
+                      "same command and --resume")
 
 
 def evaluate_indices(s: Setup, index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -167,7 +167,7 @@ def test_unreadable_checkpoint_is_refused(tmp_path, capsys):
     checkpoint.path_for(out).write_bytes(b"not a checkpoint")
     err = run_bad(tmp_path, capsys, ["run", str(study), "--out", str(out), "--quiet",
                                      "--resume"], out)
-    assert str(checkpoint.path_for(out)) in err and "not a readable" in err
+    assert str(checkpoint.path_for(out)) in err and "not a sea-opt checkpoint" in err
 
 
 def test_without_resume_a_stale_checkpoint_is_noted_and_replaced(tmp_path, capsys):

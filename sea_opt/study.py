@@ -40,7 +40,27 @@ def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> dict:
         raise ConfigError(f"{p}: not valid TOML ({exc})") from None
     for item in overrides:
         apply_override(config, item, p)
+    reject_unrepresentable_numbers(config, p)
     return config
+
+
+def reject_unrepresentable_numbers(data, path: str | os.PathLike, where: str = "") -> None:
+    """ConfigError naming the key of any TOML integer too large for a float (TOML integers
+    are unbounded; every sea-opt number is a float or fits one)."""
+    if isinstance(data, dict):
+        for k, v in data.items():
+            reject_unrepresentable_numbers(v, path, f"{where}.{k}" if where else str(k))
+    elif isinstance(data, list):
+        for i, v in enumerate(data):
+            reject_unrepresentable_numbers(v, path, f"{where}[{i}]")
+    elif isinstance(data, int) and not isinstance(data, bool):
+        try:
+            float(data)
+        except OverflowError:
+            digits = int(data.bit_length() * 0.30103) + 1
+            raise ConfigError(f"{path}: {where} is an integer of about {digits} digits, too "
+                              f"large for any number sea-opt takes (at most about "
+                              f"1.8e308)") from None
 
 
 def apply_override(config: dict, item: str, path: Path) -> None:
@@ -55,10 +75,12 @@ def apply_override(config: dict, item: str, path: Path) -> None:
         value = raw.strip()  # a bare word is a string
     node = config
     for i, part in enumerate(parts[:-1]):
-        child = node.get(part)
+        # A section the file omits is created: the schema check then accepts a documented
+        # key in it (`--set outputs.plots=false`) and names an unknown one.
+        child = node.setdefault(part, {})
         if not isinstance(child, dict):
             where = ".".join(parts[: i + 1])
-            raise ConfigError(f"{path}: --set {key}: no section [{where}] in the config")
+            raise ConfigError(f"{path}: --set {key}: {where} is a value, not a section")
         node = child
     node[parts[-1]] = value
 

@@ -196,6 +196,10 @@ def setup(config: dict, path: Path) -> Setup:
     else:
         g1 = np.array(g["K_p"], dtype=np.float64)
         g2 = np.array(g["K_d_s"], dtype=np.float64)
+    try:
+        _check_axis_sizes(c, len(combos), g1.size * g2.size)
+    except UserError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
     ds = space.DesignSpace(combos=tuple(combos), k_s=space.log_grid(k_lo, k_hi, sp["k_s_count"]),
                            gain_mode=g["mode"], g1=g1, g2=g2)
     controller = None
@@ -213,9 +217,76 @@ def setup(config: dict, path: Path) -> Setup:
     from . import verify
 
     vs = verify.settings(c, path, rotary, req, lim)
+    _check_stage_sizes(c, path, controller, vs)
     return Setup(config=c, path=path, space=ds, req=req, lim=lim, sensor_resolution=resolution,
                  objectives=tuple(c["objectives"]["names"]), rotary=rotary,
                  motors={n: motors[n] for n in chosen}, controller=controller, verify=vs)
+
+
+def _check_axis_sizes(c: dict, n_combos: int, n_gains: int) -> None:
+    """Refuse a design space whose axes cannot be held (the candidates themselves stream:
+    memory is set by outputs.chunk_size, not by their count)."""
+    from . import jobsize
+
+    n_k = c["spring"]["k_s_count"]
+    # The k_s axis lives on the host and the device, and np.geomspace makes two temporaries.
+    jobsize.check_memory(f"spring.k_s_count = {n_k}", 4.0 * 8.0 * n_k,
+                         f"the k_s axis of {n_k} float64 values, on the host and the device")
+    n = n_combos * n_k * n_gains
+    if n >= 2**62:
+        raise UserError(f"spring.k_s_count = {n_k}: {n_combos} pairs x {n_k} x {n_gains} "
+                          f"gain points = {n:.3g} candidates; at most 2^62 can be indexed")
+    jobsize.check_memory(f"outputs.chunk_size = {c['outputs']['chunk_size']}",
+                         2000.0 * min(c["outputs"]["chunk_size"], n),
+                         "about 2 kB of metrics, margins and objectives per candidate in a chunk")
+
+
+def _check_stage_sizes(c: dict, path: Path, controller, vs) -> None:
+    """Refuse sampled-loop and time-domain settings whose programs cannot fit in memory."""
+    from . import jobsize
+
+    try:
+        if controller is not None:
+            jobsize.check_delay("controller.delay_samples", controller.delay_samples,
+                                c["outputs"]["chunk_size"])
+        if vs is not None:
+            jobsize.check_substeps("verify.substeps", vs.controller.substeps)
+            jobsize.check_delay("verify.delay_samples", vs.controller.delay_samples,
+                                vs.chunk_size)
+            nyquist = vs.controller.sample_rate_hz / 2.0
+            for name, key, f in (("sine", "verify.sine_frequency_hz", vs.sine.frequency_hz),
+                                 ("impedance", "verify.impedance_frequency_hz",
+                                  vs.impedance.frequency_hz)):
+                if name in vs.scenarios and f >= nyquist:
+                    raise UserError(f"{key} = {f:g}: at or above the Nyquist frequency "
+                                    f"{nyquist:g} Hz of the {vs.controller.sample_rate_hz:g} Hz "
+                                    "controller; the sampled loop would see an alias; lower "
+                                    "it or raise verify.sample_rate_hz")
+    except UserError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def time_estimate_s(s: Setup) -> tuple[float, str]:
+    """Rough wall time of the sweep and the time-domain stage [s], and how it was reckoned."""
+    from . import jobsize
+
+    n = s.space.size
+    sweep_s = n / jobsize.CLOSED_FORM_PER_S
+    parts = [f"{n:,} candidates"]
+    if s.controller is not None:
+        sweep_s += jobsize.eigen_seconds(s.controller.delay_samples, n)
+        parts.append(f"a {4 + s.controller.delay_samples}-state eigenproblem each")
+    vs = s.verify
+    if vs is not None:
+        designs = min(n, vs.max_candidates)
+        scenarios = {"step": vs.step, "sine": vs.sine, "impedance": vs.impedance,
+                     "stiction": vs.stiction}
+        steps = sum(vs.controller.steps(scenarios[name].horizon_s) for name in vs.scenarios)
+        sweep_s += designs * steps * vs.controller.substeps / jobsize.ROLLOUT_SUBSTEPS_PER_S
+        sweep_s += jobsize.eigen_seconds(vs.controller.delay_samples, designs)
+        parts.append(f"up to {designs:,} designs x {steps:,} control steps x "
+                     f"{vs.controller.substeps} sub-steps in the time domain")
+    return sweep_s, ", ".join(parts)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -992,6 +1063,10 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     resume=True continues from it (see docs/scaling.md); it is removed once results are in."""
     t_start = time.perf_counter()
     s = setup(config, path)
+    from . import jobsize
+
+    estimate_s, how = time_estimate_s(s)
+    jobsize.note_if_long(f"{s.config['study']['name']} ({how})", estimate_s, quiet)
     o = s.config["outputs"]
     want_parquet = o["candidates_parquet"]
     if want_parquet and s.space.size > o["candidates_parquet_max"]:

@@ -151,6 +151,9 @@ def read_design(path: str | Path) -> dict[str, float]:
         raise UserError(f"{p}: cannot read design file ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+    from ..study import reject_unrepresentable_numbers
+
+    reject_unrepresentable_numbers(data, p)
     out: dict[str, float] = {}
     for table, body in data.items():
         if table not in DESIGN_KEYS:
@@ -278,6 +281,27 @@ def _flagify(message: str) -> str:
     return message
 
 
+def _check_job(args: argparse.Namespace) -> None:
+    """Refuse, before anything is compiled, a command frequency the controller's sampling
+    cannot represent and sizes that cannot fit (sea_opt.jobsize)."""
+    from .. import jobsize
+
+    nyquist = args.sample_rate_hz / 2.0
+    frequencies = {"sine": [("--frequency-hz", args.frequency_hz)],
+                   "load-motion": [("--frequency-hz", args.frequency_hz)],
+                   "chirp": [("--f0-hz", args.f0_hz), ("--f1-hz", args.f1_hz)]}
+    for flag, f in frequencies.get(args.scenario, []):
+        if f is not None and f >= nyquist:
+            raise UserError(f"{flag} {f:g}: at or above the Nyquist frequency {nyquist:g} Hz of "
+                            f"--sample-rate-hz {args.sample_rate_hz:g}; the sampled controller "
+                            "would see an alias, not this signal; use a frequency below "
+                            f"{nyquist:g} Hz or raise --sample-rate-hz")
+    jobsize.check_substeps("--substeps", args.substeps)
+    jobsize.check_delay("--delay-samples", args.delay_samples, 1)
+    jobsize.note_if_long("--delay-samples", jobsize.eigen_seconds(args.delay_samples, 1),
+                         args.quiet)
+
+
 def run(args: argparse.Namespace) -> int:
     enable_x64()
     import numpy as np
@@ -294,6 +318,7 @@ def run(args: argparse.Namespace) -> int:
                 raise UserError(f"{flag} {path}: output folder {parent} does not exist")
     values = _design(args)
     scenario = _scenario(args)
+    _check_job(args)
     try:
         controller = ro.Controller(sample_rate_hz=args.sample_rate_hz, substeps=args.substeps,
                                    derivative_cutoff_hz=args.derivative_cutoff_hz,

@@ -90,7 +90,8 @@ def human_seconds(s: float) -> str:
     return f"{s / 86400:.3g} days"
 
 
-def check_memory(what: str, nbytes: float, detail: str) -> None:
+def check_memory(what: str, nbytes: float, detail: str,
+                 advice: str = "use a smaller value") -> None:
     """UserError when `nbytes` exceeds MEMORY_FRACTION of the available memory.
 
     what: the key or flag ('spring.k_s_count = 1000000000'); detail: how the size follows."""
@@ -99,7 +100,7 @@ def check_memory(what: str, nbytes: float, detail: str) -> None:
     if nbytes > limit:
         raise UserError(f"{what}: needs about {human_bytes(nbytes)} of memory ({detail}); the "
                         f"limit is {human_bytes(limit)} (half of the {human_bytes(avail)} "
-                        "available); use a smaller value")
+                        f"available); {advice}")
 
 
 def note_if_long(what: str, seconds: float, quiet: bool = False) -> None:

@@ -86,6 +86,52 @@ def _check_outputs(args: argparse.Namespace) -> None:
         raise UserError(f"--plot {args.plot}: expected a .png file name")
 
 
+FIT_VALUE_MAX = 1e100
+"""Largest magnitude of a log value (in SI, after --scale) the fit accepts."""
+
+
+def _check_logs_fit(logs, scales: dict, args: argparse.Namespace) -> None:
+    """Refuse, before the fit allocates, logs whose values overflowed on scaling and a fine
+    simulation grid (log span / integration step) that cannot fit in memory."""
+    import numpy as np
+
+    from .. import jobsize
+    from ..errors import UserError
+
+    for g in logs:
+        for name in ("t", "F_m_cmd", "F_l", "x_m", "x_l"):
+            v = getattr(g, name, None)
+            # The fit squares and sums residuals and smooths derivatives in float64: values
+            # up to 1e100 keep every such sum finite; no SI log comes near it.
+            if v is not None and not np.all(np.abs(v) <= FIT_VALUE_MAX):
+                why = (f" after --scale {name}={scales[name]:g}" if name in scales else "")
+                raise UserError(f"{g.file}: column {name} has values outside the range the "
+                                f"fit handles (|x| <= {FIT_VALUE_MAX:g}){why}")
+    if not logs:
+        return
+    dt = float(np.median(np.concatenate([np.diff(g.t) for g in logs])))
+    h = args.step_ms / 1000 if args.step_ms is not None else dt / 2
+    longest = max(logs, key=lambda g: float(g.t[-1] - g.t[0]))
+    span = float(longest.t[-1] - longest.t[0])
+    steps = span / h + 2
+    where = (f"--step-ms {args.step_ms:g}" if args.step_ms is not None
+             else f"{longest.file}: time column t")
+    detail = (f"the longest log, {longest.file}, spans {span:.6g} s; at an integration step "
+              f"of {h * 1e3:.3g} ms that is {steps:.3g} fine steps per log, for {len(logs)} "
+              f"log(s)")
+    if args.step_ms is None:
+        gaps = np.diff(longest.t)
+        detail += (f" (its largest sample gap is {float(gaps.max()):.3g} s, the median "
+                   f"{dt:.3g} s: a gap in the time column?)")
+    # Per fine step and log: the grid, the interpolated load motion and the simulator's
+    # states and their sensitivities to the parameters (about 40 float64 values).
+    advice = ("use a larger --step-ms" if args.step_ms is not None else
+              "split the log at the gap, or give a larger --step-ms")
+    jobsize.check_memory(where, 8.0 * 40.0 * steps * len(logs), detail, advice)
+    jobsize.note_if_long(f"fit ({detail})",
+                         args.max_iter * 20.0 * steps * len(logs) / 2e7, args.quiet)
+
+
 def summary_lines(result) -> list[str]:
     """The printed report: one line per parameter and per log, then the residual verdicts."""
     lines = []
@@ -139,11 +185,15 @@ def run(args: argparse.Namespace) -> int:
         for name in ("x_l",):
             if (fit_logs[0].x_l is None) != (val_logs[0].x_l is None):
                 raise UserError(f"{val_logs[0].file}: {name} presence differs from the fit logs")
+    _check_logs_fit(fit_logs + val_logs, scales, args)
     k_s = args.k_s_linear if args.k_s_linear is not None else args.k_s_rotary
     settings = FitSettings(k_s=k_s, units=args.units, delay_max_s=args.delay_max_ms / 1000,
                            step_s=None if args.step_ms is None else args.step_ms / 1000,
                            max_iter=args.max_iter, offsets=args.offsets)
-    result = fit(fit_logs, val_logs, settings)
+    from ..progress import Progress
+
+    with Progress("fit: convex start and Levenberg-Marquardt", quiet=args.quiet):
+        result = fit(fit_logs, val_logs, settings)
 
     # everything is computed before anything is written; all outputs appear together or none
     report = json.dumps(result.to_dict(), indent=2, allow_nan=False) + "\n"

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import sys
 import warnings
 from collections.abc import Sequence
@@ -54,7 +55,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         try:
             return int(args.func(args) or 0)
         except UserError as exc:
-            print(f"sea-opt {args.command}: error: {exc}", file=sys.stderr)
+            print(f"sea-opt {args.command}: error: {plain_numbers(str(exc))}", file=sys.stderr)
             return 2
         except Interrupted as exc:
             print(f"sea-opt {args.command}: {exc.message}", file=sys.stderr)
@@ -67,6 +68,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             # The reader went away (`sea-opt catalog | head -1`): stop quietly, as cat does.
             _silence_stdout()
             return 141  # 128 + SIGPIPE, what a shell reports for a tool cut off this way
+
+
+_NUMPY_SCALAR = re.compile(r"np\.(?:float|int|uint|complex)\d+\(([^()]*)\)|np\.(True|False)_")
+
+
+def plain_numbers(message: str) -> str:
+    """A message with NumPy scalar reprs (`np.float64(0.1)`, `np.True_`) as plain numbers."""
+    return _NUMPY_SCALAR.sub(lambda m: m.group(1) if m.group(1) is not None else m.group(2),
+                             message)
 
 
 def _silence_stdout() -> None:

@@ -68,7 +68,7 @@ def read_csv_table(path: str | os.PathLike) -> tuple[list[str], list[list[str]]]
     """Read a CSV with a header row into (header, rows of strings). Errors name file and row."""
     p = Path(path)
     try:
-        with open(p, newline="", encoding="utf-8") as fh:
+        with open(p, newline="", encoding="utf-8-sig") as fh:
             reader = csv.reader(fh)
             try:
                 header = next(reader)
@@ -211,7 +211,7 @@ def read_csv_columns(path: str | os.PathLike) -> TextColumns:
 
     p = Path(path)
     try:
-        with open(p, newline="", encoding="utf-8") as fh:
+        with open(p, newline="", encoding="utf-8-sig") as fh:
             first = next(csv.reader(fh), None)
     except (OSError, UnicodeDecodeError, csv.Error):
         first = None

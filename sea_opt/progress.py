@@ -11,7 +11,9 @@ the first chunk does not inflate it: until then the line says "compiling / start
 from __future__ import annotations
 
 import sys
+import threading
 import time
+import weakref
 from typing import TextIO
 
 
@@ -24,6 +26,17 @@ def _clock(seconds: float) -> str:
         return f"{minutes} min {sec:02d} s"
     hours, minutes = divmod(minutes, 60)
     return f"{hours} h {minutes:02d} min"
+
+
+def _tick_loop(ref: weakref.ref) -> None:
+    while True:
+        p = ref()
+        if p is None or p.closed:
+            return
+        pause = 1.0 if p.tty else 2.0
+        p._draw()
+        del p
+        time.sleep(pause)
 
 
 class Progress:
@@ -47,8 +60,17 @@ class Progress:
         self.last_draw = -1e9
         self.lines = 0
         self.closed = False
-        if self.tty and not quiet:
-            self._draw(force=True)
+        self._lock = threading.Lock()
+        self._ticker: threading.Thread | None = None
+        if not quiet:
+            if self.tty:
+                self._draw(force=True)
+            # A stage that reports rarely (compiling, one long call) still shows it is alive.
+            # The thread holds only a weak reference: a stage abandoned by an exception
+            # stops ticking once its Progress is collected.
+            self._ticker = threading.Thread(target=_tick_loop, args=(weakref.ref(self),),
+                                            daemon=True)
+            self._ticker.start()
 
     # -- reporting -------------------------------------------------------------------------
 
@@ -71,6 +93,10 @@ class Progress:
         return head + tail
 
     def _draw(self, force: bool = False) -> None:
+        with self._lock:
+            self._draw_locked(force)
+
+    def _draw_locked(self, force: bool) -> None:
         if self.quiet or self.closed:
             return
         now = time.perf_counter()
@@ -102,6 +128,10 @@ class Progress:
     def close(self, note: str = "") -> None:
         """End the stage: a final line on a terminal, and in a log if the stage took long
         enough to report; `note` (e.g. 'interrupted') replaces 'done'."""
+        with self._lock:
+            self._close_locked(note)
+
+    def _close_locked(self, note: str) -> None:
         if self.closed:
             return
         if not self.quiet:
@@ -120,8 +150,8 @@ class Progress:
     def __exit__(self, *exc) -> None:
         if exc[0] is None:
             self.close()
-        elif not self.quiet and self.tty:
-            self.stream.write("\n")  # leave the partial line; the error follows below it
-            self.closed = True
-        else:
+            return
+        with self._lock:
+            if not self.quiet and self.tty and not self.closed:
+                self.stream.write("\n")  # keep the partial line; the error follows below it
             self.closed = True

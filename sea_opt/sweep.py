@@ -150,7 +150,7 @@ def setup(config: dict, path: Path) -> Setup:
                 box = Gearbox(name=gname, ratio=gb.ratio, efficiency=eff,
                               inertia_kg_m2=gb.input_inertia_kg_m2, mass_kg=gb.mass_kg,
                               viscous_friction_N_m_s_per_rad=t["viscous_friction_N_m_s_per_rad"])
-                combos.append(space.make_combo(motors[mname].motor, box, spring, 0.0, None))
+                combos.append(_combo(path, c, motors[mname], box, spring, 0.0, None))
         k_lo, k_hi = sp["k_s_min_N_m_per_rad"], sp["k_s_max_N_m_per_rad"]
         travel = math.radians(sp["max_deflection_deg"])
         req = model.Requirements(force_required=r["torque_required_N_m"],
@@ -173,8 +173,8 @@ def setup(config: dict, path: Path) -> Setup:
                 s = space.screw(lead, t["efficiency"], t["screw_diameter_mm"],
                                 t["screw_length_mm"], t["nut_mass_g"] * 1e-3,
                                 t["viscous_friction_N_s_per_m"])
-                combos.append(space.make_combo(motors[mname].motor, s, spring,
-                                               sp["effective_mass_fraction"], float(lead)))
+                combos.append(_combo(path, c, motors[mname], s, spring,
+                                     sp["effective_mass_fraction"], float(lead)))
         k_lo, k_hi = sp["k_s_min_N_per_m"], sp["k_s_max_N_per_m"]
         travel = sp["max_deflection_mm"] * 1e-3
         band = r["impedance_band_hz"] if r["impedance_band_hz"] is not None \
@@ -221,6 +221,27 @@ def setup(config: dict, path: Path) -> Setup:
     return Setup(config=c, path=path, space=ds, req=req, lim=lim, sensor_resolution=resolution,
                  objectives=tuple(c["objectives"]["names"]), rotary=rotary,
                  motors={n: motors[n] for n in chosen}, controller=controller, verify=vs)
+
+
+def _combo(path: Path, c: dict, motor: catalog.CatalogMotor, transmission, spring: Spring,
+           fraction: float, lead_mm: float | None) -> space.Combo:
+    """space.make_combo, with a figure that overflows the lumped plant (a catalog cell of
+    1e308) reported as the motor's row, not a traceback."""
+    where = c["parts"]["motors_csv"] or "the shipped catalog"
+    head = f"{path}: motor {motor.motor.name!r} ({where}) with {transmission.name}"
+    try:
+        combo = space.make_combo(motor.motor, transmission, spring, fraction, lead_mm)
+    except (ValueError, OverflowError) as exc:
+        raise ConfigError(f"{head}: the lumped plant is out of range ({exc}); check that "
+                          "row's figures") from None
+    big = float(np.finfo(np.float32).max)
+    for name in space.COMBO_FIELDS:
+        value = getattr(combo, name)
+        if not abs(value) < big:
+            raise ConfigError(f"{head}: lumped {name} = {value:.3g} is outside the float32 "
+                              f"range (the time-domain stage runs in float32); check that "
+                              "row's figures")
+    return combo
 
 
 def _check_axis_sizes(c: dict, n_combos: int, n_gains: int) -> None:
@@ -1085,10 +1106,14 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         from . import verify
 
         cf_front, cf_front_f = res.front_index, res.front_f
-        vr = verify.verify(s, vs, res.feasible_index, cf_front)
+        vr = verify.verify(s, vs, res.feasible_index, cf_front, quiet=quiet)
         res.front_index, res.front_f = verify.verified_front(s, vr)
         verify_summary = verify.summary(s, vr, cf_front, res.front_index)
         res.timings.update(vr.timings)
+    from .progress import Progress
+
+    post = Progress(f"{s.config['study']['name']}: post-processing (refine, k_s intervals, "
+                    "chosen designs)", quiet=quiet)
     refined = None
     if s.config["refine"]["enabled"]:  # gradient refinement merged into pareto.csv
         from . import refine
@@ -1124,6 +1149,7 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     grid_ideal = res.front_f.min(axis=0) if res.front_f.size else None
     grid_nadir = res.front_f.max(axis=0) if res.front_f.size else None
     nothing = _nothing_feasible(s, res, verify_summary, int(front_f.shape[0]))
+    post.close()
     t_plots = time.perf_counter()
     rss_post = _rss()
     with atomic_directory(out_dir) as tmp:
@@ -1148,6 +1174,8 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         plots = []
         if o["plots"]:
             from .plots import study as plots_study
+
+            drawing = Progress(f"{s.config['study']['name']}: plots", quiet=quiet)
 
             if refined is None:
                 plots = plots_study.draw_all(tmp, s, res, intervals, chosen, curves)
@@ -1183,6 +1211,7 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                 plots += plots_study.draw_verify(tmp, s, vr, cf_front,
                                                  [d.label for d in shown], shown_index, traj,
                                                  checks=checks, note=note)
+            drawing.close()
         t_end = time.perf_counter()
         summary = {
             "study": s.config["study"]["name"],

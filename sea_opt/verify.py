@@ -381,20 +381,22 @@ class VerifyResult:
         return anyc, prim
 
 
-def run_rollouts(s, vs: VerifySettings, index: np.ndarray, keep_trajectory: bool = False):
+def run_rollouts(s, vs: VerifySettings, index: np.ndarray, keep_trajectory: bool = False,
+                 progress=None):
     """Rollout metrics of flat indices per scenario (dict name → RolloutMetrics as numpy),
     the sampled-loop spectral radius, the designs' float64 columns, and, with keep_trajectory
     (a few designs), trajectories. Noise keys: the flat indices."""
     cols = _plants(s, index)
     keys = np.asarray(index, dtype=np.int64).astype(np.uint32)
-    roll, radius, trajs = rollout_columns(vs, cols, keys, keep_trajectory)
+    roll, radius, trajs = rollout_columns(vs, cols, keys, keep_trajectory, progress)
     return roll, radius, cols, trajs
 
 
 def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
-                    keep_trajectory: bool = False):
+                    keep_trajectory: bool = False, progress=None):
     """The [verify] scenarios of designs given as `plant_columns` (float32 rollouts in padded
     batches of vs.chunk_size; design i's sensor noise seeded by fold_in(seed, keys[i])).
+    progress: a sea_opt.progress.Progress told of each batch (designs x scenarios), or None.
 
     Returns (dict scenario → metric name → array, spectral radius, trajectories)."""
     f32 = np.float32
@@ -424,6 +426,8 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
             met = jax.device_get(met)
             parts.append({f: np.asarray(getattr(met, f))[:m] for f in
                           met.__dataclass_fields__})
+            if progress is not None:
+                progress.update(m)
             if keep_trajectory:
                 trajs[name] = jax.device_get(traj)
         if parts:
@@ -503,14 +507,19 @@ def margins_and_metrics(vs: VerifySettings, roll: dict, radius: np.ndarray, cols
 
 
 def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
-           front_index: np.ndarray) -> VerifyResult:
-    """Select the designs, roll them out, and return their metrics, margins and verdicts."""
+           front_index: np.ndarray, quiet: bool = True) -> VerifyResult:
+    """Select the designs, roll them out, and return their metrics, margins and verdicts
+    (quiet=False: a progress line on stderr, sea_opt.progress)."""
     import time
+
+    from .progress import Progress
 
     t0 = time.perf_counter()
     index, mode = select(s, vs, feasible_index, front_index)
     t1 = time.perf_counter()
-    roll, radius, cols, _ = run_rollouts(s, vs, index)
+    with Progress(f"{s.config['study']['name']}: time domain", total=index.size *
+                  len(vs.scenarios), unit="rollouts", quiet=quiet) as bar:
+        roll, radius, cols, _ = run_rollouts(s, vs, index, progress=bar)
     G, met = margins_and_metrics(vs, roll, radius, cols)
     passed = np.all(G <= 0, axis=1)
     t2 = time.perf_counter()

@@ -158,7 +158,11 @@ def load_log(path: str | os.PathLike, columns: Mapping[str, str] | None = None,
             i = int(bad[0])
             raise UserError(f"{p}: row {i + 2}, {describe(name)}: expected a finite number, "
                             f"got {rows[i][header.index(col)].strip()!r}")
-        data[name] = values * scales.get(name, 1.0)
+        with np.errstate(over="ignore"):
+            data[name] = values * scales.get(name, 1.0)
+        if not np.all(np.isfinite(data[name])):
+            raise UserError(f"{p}: {describe(name)}: values overflow the float range after "
+                            f"--scale {name}={scales.get(name, 1.0):g}")
 
     t = data["t"]
     dt = np.diff(t)

@@ -195,7 +195,8 @@ def _larger_root(p: Array, q: Array) -> Array:
 
     The discriminant is formed scaled by s = max(|p|, 2√−q), so p² never overflows (a tiny
     m_m makes p ~ B² huge while the root stays ordinary)."""
-    s = jnp.maximum(jnp.abs(p), 2.0 * jnp.sqrt(jnp.maximum(-q, 0.0)))
+    neg_q = -q > 0
+    s = jnp.maximum(jnp.abs(p), jnp.where(neg_q, 2.0 * jnp.sqrt(_safe(neg_q, -q)), 0.0))
     s = _safe(s > 0, s)
     ps = p / s
     sq = s * jnp.sqrt(jnp.maximum(ps * ps - 4.0 * (q / s) / s, 0.0))
@@ -213,8 +214,10 @@ def large_force_bandwidth(omega_n: Scalar, B_emf: Scalar, F_sat: Scalar,
     holds from u = 0 up to the larger root when r ≥ 1. Returns 0 when F_req > F_sat.
     """
     r = (F_sat / force_required) ** 2
-    u = _larger_root(B_emf**2 - 2.0, 1.0 - r)
-    return jnp.where(r >= 1.0, omega_n * jnp.sqrt(u), 0.0)
+    meets = r >= 1.0
+    # r < 1 answers 0; a stand-in r there keeps the unused branch's gradient finite.
+    u = _larger_root(B_emf**2 - 2.0, 1.0 - _safe(meets, r, 2.0))
+    return jnp.where(meets, omega_n * jnp.sqrt(u), 0.0)
 
 
 def closed_loop_bandwidth(omega_n: Scalar, Omega: Scalar, B: Scalar, Gamma: Scalar) -> Array:

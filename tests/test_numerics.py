@@ -122,3 +122,30 @@ def test_float32_range_message(tmp_path, capsys):
         rows = list(csv.DictReader(fh))
     assert "m_m" in rows[0]["status"] and "outside the float32 range" in rows[0]["status"]
     assert "invalid" not in rows[0]["status"] and rows[1]["status"] == "ok"
+
+
+def test_gradients_finite_across_branches(rng):
+    """The refinement stage differentiates the closed forms: every metric's gradient is finite
+    on both sides of each branch (LFB met or not, resonant peak or none, band-limited or
+    not); test_model checks a gradient's value against a central difference."""
+    import jax
+    import jax.numpy as jnp
+
+    from sea_opt import model
+    from sea_opt.hardware import Plant
+
+    def metric_sum(theta, b, kd, f_sat):
+        m, k, kp = jnp.exp(theta)
+        mt = model.metrics(Plant(m_m=m, b_m=b, k_s=k, F_sat=f_sat, V_sat=0.3),
+                           model.Gains(K_p=kp, K_d=kd),
+                           model.Requirements(force_required=500.0, stiction_force=10.0,
+                                              impedance_band=60.0))
+        return mt.lfb + mt.cl_bandwidth + mt.cl_peak + 1e-3 * mt.impedance_max
+
+    n = 200
+    theta = np.stack([rng.uniform(-3, 4, n), rng.uniform(2, 7, n), rng.uniform(-2, 4, n)], 1)
+    b = 10 ** rng.uniform(-3, 3, n)
+    kd = 10 ** rng.uniform(-6, -1, n) * (rng.random(n) > 0.2)
+    f_sat = 10 ** rng.uniform(2, 3.5, n)  # F_req = 500 N: about a third cannot meet it
+    grads = jax.jit(jax.vmap(jax.grad(metric_sum)))(theta, b, kd, f_sat)
+    assert np.all(np.isfinite(np.asarray(grads)))

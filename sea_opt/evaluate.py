@@ -119,12 +119,14 @@ def status_strings(flags: np.ndarray) -> np.ndarray:
 
 
 def evaluate_csv(in_path: str | os.PathLike, out_path: str | os.PathLike,
-                 settings: EvaluationSettings) -> dict[str, int]:
+                 settings: EvaluationSettings, quiet: bool = True) -> dict[str, int]:
     """The `sea-opt evaluate` job: read candidates, evaluate, write every input column then the
     metrics and status. Streams in chunks of `settings.chunk_size` rows, so memory is bounded
     by the input's text plus one chunk. Returns counts {'rows', 'ok', 'flagged'}. Errors are
-    UserError and leave no output file.
+    UserError and leave no output file. quiet=False: progress on stderr (sea_opt.progress).
     """
+    from .progress import Progress
+
     table = read_csv_columns(in_path)
     header = table.header
     missing = [c for c in INPUT_COLUMNS if c not in header]
@@ -135,12 +137,14 @@ def evaluate_csv(in_path: str | os.PathLike, out_path: str | os.PathLike,
     if clash:
         raise UserError(f"{in_path}: input already has output column(s) {', '.join(clash)}")
     n_ok = 0
-    with atomic_file(out_path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
+    with atomic_file(out_path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh, \
+            Progress("evaluate", total=table.n_rows, unit="candidates", quiet=quiet) as bar:
         fh.write(csv_text([[h] for h in (*header, *OUTPUT_COLUMNS, "status")]))  # header row
         for start in range(0, table.n_rows, settings.chunk_size):
             stop = start + settings.chunk_size
             cells = {h: table.cells(h, start, stop) for h in header}
             n_ok += _evaluate_chunk(cells, header, settings, fh)
+            bar.update(min(stop, table.n_rows) - start)
     return {"rows": table.n_rows, "ok": n_ok, "flagged": table.n_rows - n_ok}
 
 

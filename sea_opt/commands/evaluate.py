@@ -61,7 +61,7 @@ def run(args: argparse.Namespace) -> int:
         precision=args.precision,
         chunk_size=args.chunk_size or DEFAULT_CHUNK,
     )
-    counts = evaluate_csv(args.candidates, args.out, settings)
+    counts = evaluate_csv(args.candidates, args.out, settings, quiet=args.quiet)
     if not args.quiet:
         print(f"evaluated {counts['rows']} candidates: {counts['ok']} ok, "
               f"{counts['flagged']} flagged (see the status column); wrote {args.out}",

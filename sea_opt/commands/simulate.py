@@ -338,8 +338,12 @@ def run(args: argparse.Namespace) -> int:
     sensor = ro.Sensor(noise_std_N=args.noise_std_N, quantization_N=args.quantization_N,
                        encoder_resolution_m=args.encoder_resolution_m)
     limits = ro.Limits(saturation=not args.no_saturation, spring_travel_m=args.spring_travel_m)
-    metrics, traj = ro.rollout(plant, gains, scenario, controller, friction, sensor, limits,
-                               seed=args.seed, keep_trajectory=True)
+    from ..progress import Progress
+
+    with Progress(f"simulate: {steps} control steps (compiling, then running)",
+                  quiet=args.quiet):
+        metrics, traj = ro.rollout(plant, gains, scenario, controller, friction, sensor,
+                                   limits, seed=args.seed, keep_trajectory=True)
     cols = {name: np.asarray(getattr(traj, name))[0] for name in
             ("t", "F_d", "F_m_cmd", "F_m", "F_l", "F_l_meas", "x_m", "x_m_meas", "v_m", "x_l")}
     if args.log_format:

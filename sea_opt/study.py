@@ -15,6 +15,14 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import ConfigError, UserError
+from .output_paths import (
+    check_output_file,
+    check_results_folder,
+    check_study_name,
+    clean_file_leftovers,
+    clean_folder_leftovers,
+    same_file,
+)
 
 
 @dataclass(frozen=True)
@@ -69,6 +77,40 @@ def config_hash(config: dict) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()
 
 
+def _input_files(config: dict, path: Path) -> list[Path]:
+    """The study file and every file its config names (keys ending in `_csv`, relative to
+    the study file's folder)."""
+    found = [path]
+
+    def walk(node):
+        for key, value in node.items():
+            if isinstance(value, dict):
+                walk(value)
+            elif key.endswith("_csv") and isinstance(value, str) and value:
+                found.append(Path(value) if Path(value).is_absolute() else path.parent / value)
+
+    walk(config)
+    return found
+
+
+def _prepare_target(out: str | os.PathLike, flag: str, inputs: list[Path],
+                    create_folder: bool) -> Path:
+    """Check the results folder and its checkpoint path before any work (sea_opt.output_paths),
+    then repair or remove what a killed run of the same output left behind."""
+    from . import checkpoint
+
+    target = check_results_folder(out, flag, inputs, create_folder)
+    ck = checkpoint.path_for(target)
+    check_output_file(ck, f"{flag} {target} (its checkpoint)", create_folder)
+    for source in inputs:
+        if same_file(ck, source):
+            raise UserError(f"{flag} {target}: its checkpoint {ck} would overwrite the input "
+                            f"{source}; choose another results folder")
+    clean_folder_leftovers(target)
+    clean_file_leftovers(ck)
+    return check_results_folder(target, flag, inputs, create_folder)
+
+
 def run_study(path: str | os.PathLike, out_dir: str | os.PathLike | None = None,
               overrides: Sequence[str] = (), quiet: bool = False,
               resume: bool = False) -> StudySummary:
@@ -81,10 +123,12 @@ def run_study(path: str | os.PathLike, out_dir: str | os.PathLike | None = None,
     if not isinstance(study, dict):
         raise ConfigError(f"{p}: missing section [study]")
     kind = study.get("kind", "design-sweep")
-    name = study.get("name")
-    if not isinstance(name, str) or not name:
-        raise ConfigError(f"{p}: study.name must be a non-empty string")
-    target = Path(out_dir) if out_dir is not None else Path("results") / name
+    name = check_study_name(study.get("name"), f"{p}: study.name")
+    if out_dir is None:  # results/ is made when missing; an --out folder's parent must exist
+        target = _prepare_target(Path("results") / name, "study.name", _input_files(config, p),
+                                 create_folder=True)
+    else:
+        target = _prepare_target(out_dir, "--out", _input_files(config, p), create_folder=False)
     if resume and kind == "paper-reproduction":
         raise UserError(f"{p}: --resume applies to design-sweep studies; study.kind is {kind!r}")
     if kind == "paper-reproduction":

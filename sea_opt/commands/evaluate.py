@@ -51,6 +51,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..output_paths import check_outputs
+
+    check_outputs([("--out", args.out)], [("CANDIDATES.csv", args.candidates)])
     enable_x64()
     from ..evaluate import DEFAULT_CHUNK, EvaluationSettings, evaluate_csv
 

@@ -74,14 +74,11 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _check_outputs(args: argparse.Namespace) -> None:
     from ..errors import UserError
+    from ..output_paths import check_outputs
 
-    for flag, value in (("--out", args.out), ("--plot", args.plot),
-                        ("--plant-out", args.plant_out)):
-        if value is None:
-            continue
-        parent = Path(value).parent
-        if not parent.is_dir():
-            raise UserError(f"{flag} {value}: output folder {parent} does not exist")
+    check_outputs([("--out", args.out), ("--plot", args.plot), ("--plant-out", args.plant_out)],
+                  [*(("LOG.csv", p) for p in args.logs), *(("--validate", p)
+                                                           for p in args.validate)])
     if args.plot is not None and not args.plot.lower().endswith(".png"):
         raise UserError(f"--plot {args.plot}: expected a .png file name")
 
@@ -150,14 +147,14 @@ def run(args: argparse.Namespace) -> int:
     toml_text = plant_toml(result, source=", ".join(Path(p).name for p in args.logs))
     with contextlib.ExitStack() as stack:
         if args.out:
-            stack.enter_context(atomic_file(args.out)).write_text(report, encoding="utf-8")
+            stack.enter_context(atomic_file(args.out, "--out")).write_text(report, encoding="utf-8")
         if args.plant_out:
-            stack.enter_context(atomic_file(args.plant_out)).write_text(toml_text,
+            stack.enter_context(atomic_file(args.plant_out, "--plant-out")).write_text(toml_text,
                                                                         encoding="utf-8")
         if args.plot:
             from ..plots.fit import plot_fit
 
-            plot_fit(result, stack.enter_context(atomic_file(args.plot)))
+            plot_fit(result, stack.enter_context(atomic_file(args.plot, "--plot")))
     if not args.quiet:
         print(f"fitted {len(fit_logs)} log(s), validated {len(val_logs)} in "
               f"{result.elapsed_s:.1f} s:", file=sys.stdout)

@@ -279,6 +279,12 @@ def _flagify(message: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..output_paths import check_outputs
+
+    check_outputs([("--out", args.out), ("--plot", args.plot)],
+                  [(flag, path) for flag, path in (("--design", args.design),
+                                                   ("--trajectory", args.trajectory))
+                   if path is not None])
     enable_x64()
     import numpy as np
 
@@ -287,11 +293,6 @@ def run(args: argparse.Namespace) -> int:
     from ..io import atomic_file, format_float, write_csv
     from ..model import Gains
 
-    for flag, path in (("--out", args.out), ("--plot", args.plot)):
-        if path is not None:
-            parent = Path(path).parent
-            if not parent.is_dir():
-                raise UserError(f"{flag} {path}: output folder {parent} does not exist")
     values = _design(args)
     scenario = _scenario(args)
     try:
@@ -332,7 +333,7 @@ def run(args: argparse.Namespace) -> int:
         title = (f"{args.scenario}: m_m={values['m_m']:g} kg, k_s={values['k_s']:g} N/m, "
                  f"K_p={values['K_p']:.3g}, K_d={values['K_d']:.3g} s, f_s={args.sample_rate_hz:g} "
                  f"Hz, status {ro.describe_status(status)}")
-        with atomic_file(args.plot) as tmp_png:
+        with atomic_file(args.plot, "--plot") as tmp_png:
             plot_trajectory(cols, tmp_png, title=title)
             write_csv(args.out, header, text_cols)
     else:

@@ -8,6 +8,7 @@ traceback, and exit with status 2.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import sys
 from collections.abc import Sequence
@@ -16,6 +17,12 @@ from .errors import UserError
 
 COMMANDS = ("evaluate", "run", "catalog", "fit", "simulate")
 """Subcommand modules under sea_opt.commands, in the order `--help` lists them."""
+
+
+_WRITE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM,
+                           errno.EFBIG, errno.EIO})
+"""Errors of the file system while writing (full disk, quota, read-only, permissions): one
+message and exit 2; outputs are written atomically, so what was there is still there."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -50,6 +57,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args) or 0)
     except UserError as exc:
         print(f"sea-opt {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        if exc.errno not in _WRITE_ERRNOS:
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"sea-opt {args.command}: error: {where}cannot write ({exc.strerror}); nothing "
+              "was replaced", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"sea-opt {args.command}: interrupted; nothing was written", file=sys.stderr)

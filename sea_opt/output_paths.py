@@ -42,6 +42,10 @@ MANIFEST_NAME = ".sea-opt-results.json"
 
 _MANIFEST_MAX_BYTES = 65536
 
+NAME_MAX_BYTES = 200
+"""Longest output file or folder name: the temporary name beside it adds about 40 bytes, and
+file systems allow 255."""
+
 
 def check_study_name(name: object, where: str) -> str:
     """`name` if it is a plain folder name (STUDY_NAME_RULE), else a ConfigError naming
@@ -72,8 +76,10 @@ def is_results_folder(path: str | os.PathLike) -> bool:
     return isinstance(data, dict) and data.get("written_by") == "sea-opt"
 
 
-def _describe(path: Path, flag: str) -> str:
-    return f"{flag} {str(path) or repr('')}" if flag else str(path)
+def _describe(path: str | os.PathLike, flag: str) -> str:
+    """How a message names a path: the flag and the path as the person typed it."""
+    text = os.fspath(path)
+    return f"{flag} {text or repr('')}" if flag else text
 
 
 def _check_text(path: str | os.PathLike, flag: str) -> Path:
@@ -85,35 +91,41 @@ def _check_text(path: str | os.PathLike, flag: str) -> Path:
     return Path(text)
 
 
-def _lstat(path: Path, flag: str) -> os.stat_result | None:
+def _check_name_length(path: Path, label: str) -> None:
+    if len(os.fsencode(path.name)) > NAME_MAX_BYTES:
+        raise UserError(f"{label}: the name is longer than {NAME_MAX_BYTES} bytes; choose a "
+                        "shorter one")
+
+
+def _lstat(path: Path, label: str) -> os.stat_result | None:
     try:
         return os.lstat(path)
     except FileNotFoundError:
         return None
     except NotADirectoryError:
-        raise UserError(f"{_describe(path, flag)}: a folder on this path is a file") from None
+        raise UserError(f"{label}: a folder on this path is a file") from None
     except OSError as exc:
-        raise UserError(f"{_describe(path, flag)}: cannot be used ({exc.strerror})") from None
+        raise UserError(f"{label}: cannot be used ({exc.strerror})") from None
 
 
-def _check_folder_for(path: Path, flag: str, create: bool) -> None:
+def _check_folder_for(path: Path, label: str, create: bool) -> None:
     """The folder that will hold `path` exists (or, with `create`, can be made) and is
     writable; else a UserError."""
     parent = path.parent
     probe = parent
     while True:
-        st = _lstat(probe, flag)
+        st = _lstat(probe, label)
         if st is not None:
             break
         if probe == probe.parent:
             break
         probe = probe.parent
     if st is not None and not stat.S_ISDIR(os.stat(probe).st_mode):
-        raise UserError(f"{_describe(path, flag)}: {probe} is a file, not a folder")
+        raise UserError(f"{label}: {probe} is a file, not a folder")
     if probe != parent and not create:
-        raise UserError(f"{_describe(path, flag)}: output folder {parent} does not exist")
+        raise UserError(f"{label}: output folder {parent} does not exist")
     if not os.access(probe, os.W_OK | os.X_OK):
-        raise UserError(f"{_describe(path, flag)}: folder {probe} is not writable")
+        raise UserError(f"{label}: folder {probe} is not writable")
 
 
 def check_output_file(path: str | os.PathLike, flag: str = "",
@@ -126,19 +138,21 @@ def check_output_file(path: str | os.PathLike, flag: str = "",
     below a file."""
     p = _check_text(path, flag)
     text = os.fspath(path)
+    label = _describe(path, flag)
     if text.endswith(("/", os.sep)) or p.name in ("", ".", ".."):
-        raise UserError(f"{_describe(p, flag)}: is a folder name; expected a file name")
-    st = _lstat(p, flag)
+        raise UserError(f"{label}: is a folder name; expected a file name")
+    _check_name_length(p, label)
+    st = _lstat(p, label)
     if st is not None:
         if stat.S_ISLNK(st.st_mode):
-            raise UserError(f"{_describe(p, flag)}: is a symbolic link; give the path of the "
+            raise UserError(f"{label}: is a symbolic link; give the path of the "
                             "file itself (sea-opt replaces only regular files)")
         if stat.S_ISDIR(st.st_mode):
-            raise UserError(f"{_describe(p, flag)}: is a folder; expected a file name")
+            raise UserError(f"{label}: is a folder; expected a file name")
         if not stat.S_ISREG(st.st_mode):
-            raise UserError(f"{_describe(p, flag)}: is not a regular file (a device, pipe or "
+            raise UserError(f"{label}: is not a regular file (a device, pipe or "
                             "socket); sea-opt writes only regular files")
-    _check_folder_for(p, flag, create=create_folder)
+    _check_folder_for(p, label, create=create_folder)
     return p
 
 
@@ -154,17 +168,18 @@ def check_outputs(outputs: Sequence[tuple[str, str | os.PathLike | None]],
                   inputs: Sequence[tuple[str, str | os.PathLike]] = ()) -> None:
     """Check every output file of one command (flag, path; None = not asked for): each by
     `check_output_file`, no two the same, none the same as an input (flag, path)."""
-    given = [(flag, check_output_file(path, flag)) for flag, path in outputs
-             if path is not None]
-    for i, (flag, path) in enumerate(given):
-        for other_flag, other in given[:i]:
+    given = [(flag, os.fspath(path), check_output_file(path, flag))
+             for flag, path in outputs if path is not None]
+    for i, (flag, text, path) in enumerate(given):
+        for other_flag, other_text, other in given[:i]:
             if same_file(path, other):
-                raise UserError(f"{flag} {path}: same file as {other_flag} {other}; give each "
-                                "output its own path")
+                raise UserError(f"{flag} {text}: same file as {other_flag} {other_text}; give "
+                                "each output its own path")
         for in_flag, in_path in inputs:
             if same_file(path, in_path):
-                raise UserError(f"{flag} {path}: is the input {in_flag} {in_path}; an output "
-                                "never overwrites an input: choose another path")
+                raise UserError(f"{flag} {text}: is the input {os.fspath(in_path)} "
+                                f"({in_flag}); an output never overwrites an input: choose "
+                                "another path")
 
 
 def _inside(path: Path, folder: Path) -> bool:
@@ -185,41 +200,43 @@ def check_results_folder(path: str | os.PathLike, flag: str = "--out",
     '', '.', '..', a file, a link, a device, a folder holding anything sea-opt did not write,
     the current folder or one above it, a folder holding one of `inputs`."""
     p = _check_text(path, flag)
+    label = _describe(path, flag)
     if p.name in ("", ".", ".."):
-        raise UserError(f"{_describe(p, flag)}: give a results folder by name (e.g. "
+        raise UserError(f"{label}: give a results folder by name (e.g. "
                         "results/my-study), not '.' or '..'")
-    st = _lstat(p, flag)
+    _check_name_length(p, label)
+    st = _lstat(p, label)
     if st is None or stat.S_ISDIR(st.st_mode):
         if _inside(Path.cwd(), p):
-            raise UserError(f"{_describe(p, flag)}: holds the current folder; choose a folder "
+            raise UserError(f"{label}: holds the current folder; choose a folder "
                             "that does not contain it")
         for source in inputs:
             if _inside(Path(source), p):
-                raise UserError(f"{_describe(p, flag)}: holds the input {source}; results "
+                raise UserError(f"{label}: holds the input {source}; results "
                                 "replace the folder whole: choose another folder")
     if st is not None:
         if stat.S_ISLNK(st.st_mode):
-            raise UserError(f"{_describe(p, flag)}: is a symbolic link; give the folder itself")
+            raise UserError(f"{label}: is a symbolic link; give the folder itself")
         if stat.S_ISREG(st.st_mode):
-            raise UserError(f"{_describe(p, flag)}: is a file; results go to a folder: give a "
+            raise UserError(f"{label}: is a file; results go to a folder: give a "
                             "new folder name")
         if not stat.S_ISDIR(st.st_mode):
-            raise UserError(f"{_describe(p, flag)}: is not a folder (a device, pipe or socket)")
-        if not is_results_folder(p) and _has_entries(p, flag):
+            raise UserError(f"{label}: is not a folder (a device, pipe or socket)")
+        if not is_results_folder(p) and _has_entries(p, label):
             raise UserError(
-                f"{_describe(p, flag)}: folder holds files sea-opt did not write (it has no "
+                f"{label}: folder holds files sea-opt did not write (it has no "
                 f"{MANIFEST_NAME} marker) and would be replaced whole; give a new or empty "
                 "folder, or move those files away first")
-    _check_folder_for(p, flag, create=create_folder)
+    _check_folder_for(p, label, create=create_folder)
     return p
 
 
-def _has_entries(folder: Path, flag: str) -> bool:
+def _has_entries(folder: Path, label: str) -> bool:
     try:
         with os.scandir(folder) as it:
             return any(True for _ in it)
     except OSError as exc:
-        raise UserError(f"{_describe(folder, flag)}: cannot be read ({exc.strerror})") from None
+        raise UserError(f"{label}: cannot be read ({exc.strerror})") from None
 
 
 # ---- marked temporary names and the cleanup of leftovers ----------------------------------
@@ -274,7 +291,7 @@ def clean_folder_leftovers(target: str | os.PathLike) -> None:
     other marked temporary folders that hold the marker file (or nothing)."""
     target = Path(target)
     olds = [p for p in _leftovers(target, "old") if _ours(p)]
-    if olds and _lstat(target, "") is None:
+    if olds and _lstat(target, str(target)) is None:
         os.rename(olds.pop(), target)  # the previous results return to their path
     for p in [*olds, *(p for p in _leftovers(target, "tmp") if _ours(p))]:
         shutil.rmtree(p, ignore_errors=True)
@@ -339,7 +356,7 @@ def _install(new: Path, target: Path, flag: str) -> Path | None:
     """Put folder `new` at `target`; returns where the previous results now are (to remove),
     or None when there were none."""
     check_results_folder(target, flag, create_folder=True)  # nothing foreign appeared since
-    if _lstat(target, flag) is None:
+    if _lstat(target, _describe(target, flag)) is None:
         os.rename(new, target)
         return None
     if exchange(new, target):

@@ -60,7 +60,7 @@ def test_study_writes_everything(tmp_path):
     out = tmp_path / "paper"
     assert main(["run", str(STUDY), "--out", str(out), "--quiet"]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["fig3_large_force_bandwidth.png", "fig4_closed_loop_bode.png",
+    assert names == [".sea-opt-results.json", "fig3_large_force_bandwidth.png", "fig4_closed_loop_bode.png",
                      "fig5_stiction.png", "fig6_impedance.png", "summary.json",
                      "table1_check.csv", "table1_check.md"]
     summary = json.loads((out / "summary.json").read_text())

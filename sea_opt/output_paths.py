@@ -47,10 +47,15 @@ NAME_MAX_BYTES = 200
 file systems allow 255."""
 
 
+def is_study_name(name: object) -> bool:
+    """True when `name` is a plain folder name (STUDY_NAME_RULE)."""
+    return isinstance(name, str) and _STUDY_NAME.fullmatch(name) is not None
+
+
 def check_study_name(name: object, where: str) -> str:
     """`name` if it is a plain folder name (STUDY_NAME_RULE), else a ConfigError naming
     `where` (e.g. 'study.toml: study.name')."""
-    if not isinstance(name, str) or _STUDY_NAME.fullmatch(name) is None:
+    if not is_study_name(name):
         raise ConfigError(f"{where} must be {STUDY_NAME_RULE}; got {name!r}")
     return name
 

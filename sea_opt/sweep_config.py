@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
+from .output_paths import STUDY_NAME_RULE, is_study_name
 
 REQUIRED = object()
 
@@ -75,7 +76,7 @@ OBJECTIVES = {
 
 COMMON = {
     "study": {
-        "name": Key((str,), REQUIRED, lambda x: bool(x), "a non-empty string",
+        "name": Key((str,), REQUIRED, is_study_name, STUDY_NAME_RULE,
                     "results go to results/<name>/"),
         "kind": Key((str,), "design-sweep", lambda x: x == "design-sweep", "'design-sweep'",
                     "study kind"),

@@ -60,8 +60,9 @@ def test_study_writes_everything(tmp_path):
     out = tmp_path / "paper"
     assert main(["run", str(STUDY), "--out", str(out), "--quiet"]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == [".sea-opt-results.json", "fig3_large_force_bandwidth.png", "fig4_closed_loop_bode.png",
-                     "fig5_stiction.png", "fig6_impedance.png", "summary.json",
+    assert names == [".sea-opt-results.json", "fig3_large_force_bandwidth.png",
+                     "fig4_closed_loop_bode.png", "fig5_stiction.png", "fig6_impedance.png",
+                     "summary.json",
                      "table1_check.csv", "table1_check.md"]
     summary = json.loads((out / "summary.json").read_text())
     assert "zeta_n" in summary["table1_inconsistent_rows"]

@@ -27,7 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("study", metavar="STUDY.toml", help="study config")
     p.add_argument("--out", metavar="DIR", default=None,
-                   help="results folder (default results/<study name>), replaced atomically")
+                   help="results folder (default results/<study name>); replaced atomically, "
+                        "and only if it is empty or sea-opt wrote it")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config value, e.g. --set requirements.force_required_N=800")
     p.add_argument("--quiet", action="store_true", help="no progress bar or summary")

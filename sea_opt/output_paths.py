@@ -125,7 +125,11 @@ def _check_folder_for(path: Path, label: str, create: bool) -> None:
         if probe == probe.parent:
             break
         probe = probe.parent
-    if st is not None and not stat.S_ISDIR(os.stat(probe).st_mode):
+    try:
+        is_dir = st is not None and stat.S_ISDIR(os.stat(probe).st_mode)
+    except OSError:
+        is_dir = False
+    if st is not None and not is_dir:
         raise UserError(f"{label}: {probe} is a file, not a folder")
     if probe != parent and not create:
         raise UserError(f"{label}: output folder {parent} does not exist")
@@ -333,12 +337,13 @@ def atomic_file(path: str | os.PathLike, flag: str = "") -> Iterator[Path]:
 
 
 @contextlib.contextmanager
-def atomic_directory(path: str | os.PathLike, manifest: str,
+def atomic_directory(path: str | os.PathLike, manifest: str | None = None,
                      flag: str = "--out") -> Iterator[Path]:
     """Yield a fresh marked folder beside `path`; on success it replaces `path` whole.
 
     `path` must pass `check_results_folder` (checked on entry and again at the swap).
-    `manifest` is written into the folder as MANIFEST_NAME (see `manifest_text`). On error
+    `manifest` is written into the folder as MANIFEST_NAME (see `manifest_text`; default:
+    the folder's name and kind 'results'). On error
     the temporary folder is removed and whatever was at `path` is left untouched."""
     target = check_results_folder(path, flag, create_folder=True)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -346,7 +351,8 @@ def atomic_directory(path: str | os.PathLike, manifest: str,
     tmp = _temp_name(target, "tmp")
     tmp.mkdir(mode=0o700)
     try:
-        (tmp / MANIFEST_NAME).write_text(manifest, encoding="utf-8")
+        text = manifest if manifest is not None else manifest_text(target.name, "results")
+        (tmp / MANIFEST_NAME).write_text(text, encoding="utf-8")
         yield tmp
         os.chmod(tmp, 0o755)
         previous = _install(tmp, target, flag)

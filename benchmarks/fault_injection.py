@@ -191,7 +191,7 @@ def _results_folder() -> Callable[[Path], None]:
     sys.path.insert(0, str(ROOT))
     from sea_opt.output_paths import manifest_text
 
-    return _folder("pareto.csv", marker=manifest_text("tiny", "design-sweep"))
+    return _folder("pareto.csv", marker=manifest_text("tiny", "design-sweep", ["pareto.csv"]))
 
 
 def _csv_status(path: str, pattern: str):
@@ -263,6 +263,14 @@ def cases() -> list[Case]:  # noqa: C901 - a table of cases
         argv = [*run, "--out", out] if label != "folder of the study" else \
             ["run", "studies/s.toml", "--quiet", "--out", "studies"]
         add(Case(f"run --out {label}", "foreign folder", argv, files, needles=("--out",)))
+    add(Case("run --out a results folder a user added a file to", "foreign folder",
+             [*run, "--out", "target"],
+             {**study(), "target": _results_folder(), "target/analysis.ipynb": "mine\n"},
+             needles=("--out target", "analysis.ipynb")))
+    add(Case("run --out a results folder a user added a subfolder to", "foreign folder",
+             [*run, "--out", "target"],
+             {**study(), "target": _results_folder(), "target/extra": _folder("x")},
+             needles=("--out target", "extra")))
     add(Case("run --out a symlink to a results folder", "foreign folder",
              [*run, "--out", "link"],
              {**study(), "real": _results_folder(), "link": _symlink_to("real")},

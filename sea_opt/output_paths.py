@@ -60,25 +60,56 @@ def check_study_name(name: object, where: str) -> str:
     return name
 
 
-def manifest_text(study: str, kind: str) -> str:
-    """The marker file's content: fixed for a study, so the same config gives the same bytes."""
+def manifest_text(study: str, kind: str, files: Sequence[str] = ()) -> str:
+    """The marker file's content: what wrote the folder and every entry it wrote (relative
+    paths, sorted), so the same config gives the same bytes."""
     return json.dumps({"written_by": "sea-opt", "format": 1, "study": study, "kind": kind,
-                       "note": "this folder was written by `sea-opt run`; a later run with "
-                               "the same output replaces it whole"},
+                       "files": sorted(files),
+                       "note": "this folder was written by sea-opt; a later run with the same "
+                               "output replaces it whole, if it holds nothing but these files"},
                       indent=2, sort_keys=True) + "\n"
+
+
+def _marker(folder: Path) -> dict | None:
+    """The folder's marker (a regular file naming sea-opt and listing its files), or None."""
+    marker = folder / MANIFEST_NAME
+    try:
+        st = os.lstat(marker)
+        if not stat.S_ISREG(st.st_mode) or st.st_size > _MANIFEST_MAX_BYTES:
+            return None
+        data = json.loads(marker.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    if not isinstance(data, dict) or data.get("written_by") != "sea-opt" \
+            or not isinstance(data.get("files"), list):
+        return None
+    return data
 
 
 def is_results_folder(path: str | os.PathLike) -> bool:
     """True when `path` is a folder holding sea-opt's marker file (a regular file)."""
-    marker = Path(path) / MANIFEST_NAME
-    try:
-        st = os.lstat(marker)
-        if not stat.S_ISREG(st.st_mode) or st.st_size > _MANIFEST_MAX_BYTES:
-            return False
-        data = json.loads(marker.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return False
-    return isinstance(data, dict) and data.get("written_by") == "sea-opt"
+    return _marker(Path(path)) is not None
+
+
+def _listing(folder: Path) -> list[str]:
+    """Every entry below `folder` (files, links and folders) as a relative POSIX path, sorted;
+    the marker itself left out."""
+    found = []
+    for dirpath, dirnames, filenames in os.walk(folder):
+        for name in (*dirnames, *filenames):
+            rel = (Path(dirpath) / name).relative_to(folder).as_posix()
+            if rel != MANIFEST_NAME:
+                found.append(rel)
+    return sorted(found)
+
+
+def foreign_entries(folder: str | os.PathLike) -> list[str]:
+    """Entries of results folder `folder` that its marker does not list (all of them when
+    there is no marker): what replacing the folder would lose."""
+    folder = Path(folder)
+    marker = _marker(folder)
+    listed = set(marker["files"]) if marker is not None else set()
+    return [e for e in _listing(folder) if e not in listed]
 
 
 def _describe(path: str | os.PathLike, flag: str) -> str:
@@ -231,19 +262,27 @@ def check_results_folder(path: str | os.PathLike, flag: str = "--out",
                             "new folder name")
         if not stat.S_ISDIR(st.st_mode):
             raise UserError(f"{label}: is not a folder (a device, pipe or socket)")
-        if not is_results_folder(p) and _has_entries(p, label):
+        _readable(p, label)
+        if not is_results_folder(p) and _listing(p):
             raise UserError(
                 f"{label}: folder holds files sea-opt did not write (it has no "
                 f"{MANIFEST_NAME} marker) and would be replaced whole; give a new or empty "
                 "folder, or move those files away first")
+        foreign = foreign_entries(p)
+        if foreign:
+            more = f" and {len(foreign) - 1} more" if len(foreign) > 1 else ""
+            raise UserError(
+                f"{label}: sea-opt wrote this folder but not {foreign[0]!r}{more} in it, and "
+                "the folder would be replaced whole; move what you added away first, or give "
+                "another folder")
     _check_folder_for(p, label, create=create_folder)
     return p
 
 
-def _has_entries(folder: Path, label: str) -> bool:
+def _readable(folder: Path, label: str) -> None:
     try:
-        with os.scandir(folder) as it:
-            return any(True for _ in it)
+        with os.scandir(folder):
+            pass
     except OSError as exc:
         raise UserError(f"{label}: cannot be read ({exc.strerror})") from None
 
@@ -337,13 +376,13 @@ def atomic_file(path: str | os.PathLike, flag: str = "") -> Iterator[Path]:
 
 
 @contextlib.contextmanager
-def atomic_directory(path: str | os.PathLike, manifest: str | None = None,
-                     flag: str = "--out") -> Iterator[Path]:
+def atomic_directory(path: str | os.PathLike, study: str | None = None,
+                     kind: str = "results", flag: str = "--out") -> Iterator[Path]:
     """Yield a fresh marked folder beside `path`; on success it replaces `path` whole.
 
     `path` must pass `check_results_folder` (checked on entry and again at the swap).
-    `manifest` is written into the folder as MANIFEST_NAME (see `manifest_text`; default:
-    the folder's name and kind 'results'). On error
+    The folder is marked as sea-opt's (MANIFEST_NAME, `manifest_text` with `study`, default
+    the folder's name, and `kind`), and the marker lists what it holds at the end. On error
     the temporary folder is removed and whatever was at `path` is left untouched."""
     target = check_results_folder(path, flag, create_folder=True)
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -351,9 +390,11 @@ def atomic_directory(path: str | os.PathLike, manifest: str | None = None,
     tmp = _temp_name(target, "tmp")
     tmp.mkdir(mode=0o700)
     try:
-        text = manifest if manifest is not None else manifest_text(target.name, "results")
-        (tmp / MANIFEST_NAME).write_text(text, encoding="utf-8")
+        study = study if study is not None else target.name
+        (tmp / MANIFEST_NAME).write_text(manifest_text(study, kind), encoding="utf-8")
         yield tmp
+        (tmp / MANIFEST_NAME).write_text(manifest_text(study, kind, _listing(tmp)),
+                                         encoding="utf-8")
         os.chmod(tmp, 0o755)
         previous = _install(tmp, target, flag)
     except BaseException:

@@ -314,10 +314,7 @@ def run_paper_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     cfg = validate_config(config, path)
     rows, findings, implied = table1_check(cfg)
     curves = figure_curves(cfg)
-    from .output_paths import manifest_text
-
-    with atomic_directory(out_dir, manifest_text(cfg["study"]["name"],
-                                                 "paper-reproduction")) as tmp:
+    with atomic_directory(out_dir, cfg["study"]["name"], "paper-reproduction") as tmp:
         files = paper_plots.draw_all(curves, cfg, tmp)
         (tmp / "table1_check.csv").write_text(_table_csv(rows), encoding="utf-8")
         (tmp / "table1_check.md").write_text(_table_markdown(rows, findings), encoding="utf-8")

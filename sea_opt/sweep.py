@@ -969,10 +969,7 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     grid_nadir = res.front_f.max(axis=0) if res.front_f.size else None
     t_plots = time.perf_counter()
     rss_post = _rss()
-    from .output_paths import manifest_text
-
-    with atomic_directory(out_dir, manifest_text(s.config["study"]["name"],
-                                                 "design-sweep")) as tmp:
+    with atomic_directory(out_dir, s.config["study"]["name"], "design-sweep") as tmp:
         if refined is None:
             _write_rows_csv(tmp / "pareto.csv", s, res.front_index, vr=vr)
         else:

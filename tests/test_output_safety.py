@@ -114,6 +114,13 @@ def test_foreign_folder_refused(workspace, capsys):
         refused(["run", "study.toml", "--out", out, "--quiet"], capsys, workspace, "--out")
 
 
+def test_foreign_file_inside_a_results_folder_refused(workspace, capsys):
+    assert main(["run", "study.toml", "--out", "mine", "--quiet"]) == 0
+    (workspace / "mine" / "my-analysis.ipynb").write_text("a user's notebook\n")
+    refused(["run", "study.toml", "--out", "mine", "--quiet"], capsys, workspace,
+            "--out mine", "my-analysis.ipynb")
+
+
 def test_own_results_folder_is_replaced_and_marked(workspace, capsys):
     assert main(["run", "study.toml", "--out", "mine", "--quiet"]) == 0
     assert output_paths.is_results_folder(workspace / "mine")
@@ -168,7 +175,8 @@ def test_input_as_output_refused(workspace, capsys):
     # a results folder holding a study input, and a checkpoint path that is an input
     own = workspace / "own"
     own.mkdir()
-    (own / MANIFEST_NAME).write_text(output_paths.manifest_text("tiny", "design-sweep"))
+    (own / MANIFEST_NAME).write_text(output_paths.manifest_text("tiny", "design-sweep",
+                                                                ["study.toml"]))
     (own / "study.toml").write_text(TINY)
     refused(["run", "own/study.toml", "--out", "own", "--quiet"], capsys, workspace,
             "--out own", "input")

@@ -14,6 +14,7 @@ restarted); a few run as their own process (pipes, signals, start-up time).
 
     python benchmarks/fault_injection.py            # all cases; prints handled / failed
     python benchmarks/fault_injection.py -k name    # only cases whose name holds 'name'
+    python benchmarks/fault_injection.py --root ../other-checkout   # test another checkout
 """
 
 from __future__ import annotations
@@ -34,7 +35,10 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
+HERE = Path(__file__).resolve().parent.parent
+"""This checkout: the helpers that lay out the cases import from it."""
+ROOT = Path(os.environ.get("SEA_OPT_FAULT_ROOT", HERE)).resolve()
+"""The checkout under test (--root; default this one)."""
 
 TIME_LIMIT_S = 45.0
 """Per in-process case; a job that would hang (a huge delay line) fails here."""
@@ -107,7 +111,7 @@ FIT_K_S = ["--k-s-N-per-m", "2e4"]
 def step_log(gap_s: float = 0.0) -> str:
     """A synthetic step response of the fixed-load plant (m_m 2 kg, b_m 40 N s/m, k_s 2e4 N/m,
     F_sat 500 N) sampled at 500 Hz, with an optional gap in its time column."""
-    sys.path.insert(0, str(ROOT))
+    sys.path.insert(0, str(HERE))
     import numpy as np
 
     from sea_opt.logs import SyntheticTruth, synthetic_step_log, synthetic_trajectory
@@ -188,7 +192,7 @@ def _folder(*names: str, marker: str | None = None) -> Callable[[Path], None]:
 
 
 def _results_folder() -> Callable[[Path], None]:
-    sys.path.insert(0, str(ROOT))
+    sys.path.insert(0, str(HERE))
     from sea_opt.output_paths import manifest_text
 
     return _folder("pareto.csv", marker=manifest_text("tiny", "design-sweep", ["pareto.csv"]))
@@ -439,17 +443,17 @@ def cases() -> list[Case]:  # noqa: C901 - a table of cases
             ("missing section", ("[study]\nname = \"tiny\"\n", ""), "study"),
             ("k_s range reversed", ("k_s_min_N_per_m = 1e4", "k_s_min_N_per_m = 1e8"),
              "spring.k_s_min_N_per_m")):
-        add(Case(f"run config: {label}", "config (kept)", run, study(replace_study(*edit)),
+        add(Case(f"run config: {label}", "config", run, study(replace_study(*edit)),
                  needles=(needle, "study.toml"), owner="kept"))
-    add(Case("run missing study file", "config (kept)", ["run", "none.toml"], {},
+    add(Case("run missing study file", "config", ["run", "none.toml"], {},
              needles=("none.toml",), owner="kept"))
-    add(Case("run study is a folder", "config (kept)", ["run", "sub"], {"sub": _folder()},
+    add(Case("run study is a folder", "config", ["run", "sub"], {"sub": _folder()},
              needles=("sub",), owner="kept"))
-    add(Case("run --set without '='", "config (kept)", [*run, "--set", "novalue"], study(),
+    add(Case("run --set without '='", "config", [*run, "--set", "novalue"], study(),
              needles=("section.key=value",), owner="kept"))
-    add(Case("run --set unknown section", "config (kept)", [*run, "--set", "nosection.x=1"],
+    add(Case("run --set unknown section", "config", [*run, "--set", "nosection.x=1"],
              study(), needles=("nosection",), owner="kept"))
-    add(Case("run --resume with a garbage checkpoint", "config (kept)",
+    add(Case("run --resume with a garbage checkpoint", "config",
              [*run, "--out", "o", "--resume"], {**study(), "o.checkpoint.npz": b"garbage"},
              needles=("o.checkpoint.npz",), owner="kept"))
     for label, content, needle in (
@@ -459,30 +463,30 @@ def cases() -> list[Case]:  # noqa: C901 - a table of cases
             ("ragged row", CANDIDATES + "1,2\n", "row 4"),
             ("duplicate column", "m_m,m_m\n1,2\n", "twice"),
             ("binary", b"\xff\xfe\x00\x01", "UTF-8")):
-        add(Case(f"evaluate input: {label}", "csv (kept)", [*ev, "--out", "m.csv"],
+        add(Case(f"evaluate input: {label}", "csv", [*ev, "--out", "m.csv"],
                  {"c.csv": content}, needles=(needle,) if needle else (),
                  code=0 if needle is None else 2, outputs=("m.csv",), owner="kept"))
-    add(Case("evaluate missing input", "csv (kept)", ["evaluate", "no.csv", *EVAL, "--out",
+    add(Case("evaluate missing input", "csv", ["evaluate", "no.csv", *EVAL, "--out",
                                                       "m.csv"], {}, needles=("no.csv",),
              owner="kept"))
-    add(Case("evaluate bad flag value", "flags (kept)", ["evaluate", "c.csv", "--out", "m.csv",
+    add(Case("evaluate bad flag value", "messages", ["evaluate", "c.csv", "--out", "m.csv",
                                                          "--force-required", "abc", *EVAL[2:]],
              {"c.csv": CANDIDATES}, needles=("--force-required",), owner="13b"))
-    add(Case("simulate missing plant value", "flags (kept)",
+    add(Case("simulate missing plant value", "flags",
              ["simulate", "--m-m-kg", "1", "--out", "t.csv"], {}, needles=("--k-s-N-per-m",),
              owner="kept"))
-    add(Case("simulate K_p <= -1", "flags (kept)",
+    add(Case("simulate K_p <= -1", "flags",
              ["simulate", *PLANT, "--K-p", "-2", "--K-d-s", "0", "--out", "t.csv"], {},
              needles=("K_p",), owner="kept"))
-    add(Case("simulate bad design file", "flags (kept)",
+    add(Case("simulate bad design file", "flags",
              ["simulate", "--design", "d.toml", "--out", "t.csv"],
              {"d.toml": "[plant]\nm_m_kg = 'heavy'\n"}, needles=("plant.m_m_kg",), owner="kept"))
-    add(Case("fit log missing column", "csv (kept)", ["fit", "log.csv", *FIT_K_S],
+    add(Case("fit log missing column", "csv", ["fit", "log.csv", *FIT_K_S],
              {"log.csv": "t,F_l\n0,1\n0.1,2\n"}, needles=("F_m_cmd",), owner="kept"))
-    add(Case("fit log fitted and held out", "flags (kept)",
+    add(Case("fit log fitted and held out", "flags",
              ["fit", "log.csv", "--validate", "log.csv", *FIT_K_S], {"log.csv": step_log},
              needles=("--validate",), owner="kept"))
-    add(Case("catalog motors CSV missing", "csv (kept)", ["catalog", "--motors-csv", "no.csv"],
+    add(Case("catalog motors CSV missing", "csv", ["catalog", "--motors-csv", "no.csv"],
              {}, needles=("no.csv",), owner="kept"))
 
     # ---- 13b: sizes, numerics, messages ----------------------------------------------------
@@ -570,7 +574,7 @@ def cases() -> list[Case]:  # noqa: C901 - a table of cases
 
 
 def _host() -> str:
-    sys.path.insert(0, str(ROOT))
+    sys.path.insert(0, str(HERE))
     from sea_opt import output_paths
 
     return output_paths._HOST
@@ -690,7 +694,7 @@ class Worker:
 
     def start(self) -> None:
         env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep +
-                   os.environ.get("PYTHONPATH", ""), SEA_OPT_FAULT_WORKER="1")
+                   os.environ.get("PYTHONPATH", ""), SEA_OPT_FAULT_ROOT=str(ROOT))
         self.proc = subprocess.Popen([sys.executable, __file__, "--worker"], env=env,
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE,
                                      stderr=subprocess.DEVNULL, text=True, bufsize=1)
@@ -817,8 +821,13 @@ def main() -> int:
     ap.add_argument("-k", default="", help="run only cases whose name holds this text")
     ap.add_argument("--no-process-cases", action="store_true",
                     help="skip the cases that need their own process (start-up, SIGINT)")
+    ap.add_argument("--root", type=Path, default=None,
+                    help="the sea-opt checkout to test (default: the one holding this script)")
     ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.root is not None:
+        global ROOT
+        ROOT = args.root.resolve()
     if args.worker:
         worker()
         return 0

@@ -342,7 +342,25 @@ def clean_folder_leftovers(target: str | os.PathLike) -> None:
     if olds and _lstat(target, str(target)) is None:
         os.rename(olds.pop(), target)  # the previous results return to their path
     for p in [*olds, *(p for p in _leftovers(target, "tmp") if _ours(p))]:
-        shutil.rmtree(p, ignore_errors=True)
+        remove_marked(p)
+
+
+def remove_marked(folder: Path) -> None:
+    """Remove a folder sea-opt marked, its marker last: a removal cut short leaves a folder
+    that is still marked, so a later run finishes it."""
+    with contextlib.suppress(OSError):
+        with os.scandir(folder) as it:
+            entries = [e for e in it if e.name != MANIFEST_NAME]
+        for e in entries:
+            if e.is_dir(follow_symlinks=False):
+                shutil.rmtree(e.path, ignore_errors=True)
+            else:
+                with contextlib.suppress(OSError):
+                    os.unlink(e.path)
+    with contextlib.suppress(OSError):
+        os.unlink(folder / MANIFEST_NAME)
+    with contextlib.suppress(OSError):
+        os.rmdir(folder)
 
 
 def _ours(folder: Path) -> bool:
@@ -398,10 +416,10 @@ def atomic_directory(path: str | os.PathLike, study: str | None = None,
         os.chmod(tmp, 0o755)
         previous = _install(tmp, target, flag)
     except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
+        remove_marked(tmp)
         raise
     if previous is not None:
-        shutil.rmtree(previous, ignore_errors=True)
+        remove_marked(previous)
 
 
 def _install(new: Path, target: Path, flag: str) -> Path | None:
@@ -415,8 +433,12 @@ def _install(new: Path, target: Path, flag: str) -> Path | None:
         return new  # one step: `new` now holds the previous results
     old = _temp_name(target, "old")
     os.rename(target, old)
-    _between_renames()
-    os.rename(new, target)
+    try:
+        _between_renames()
+        os.rename(new, target)
+    except BaseException:
+        os.rename(old, target)  # an error in the window: the previous results go back
+        raise
     return old
 
 

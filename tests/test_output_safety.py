@@ -282,3 +282,17 @@ def test_leftover_temporary_files_cleaned_only_when_marked(workspace):
         tmp.write_text("complete")
     assert target.read_text() == "complete"
     assert not stale.exists() and live.exists() and foreign.exists()
+
+
+def test_error_between_the_two_renames_puts_the_previous_results_back(workspace, monkeypatch):
+    assert main(["run", "study.toml", "--out", "out", "--quiet"]) == 0
+    old = snapshot(workspace / "out")
+
+    def boom():
+        raise RuntimeError("injected failure between the renames")
+
+    monkeypatch.setattr(output_paths, "exchange", lambda a, b: False)
+    monkeypatch.setattr(output_paths, "_between_renames", boom)
+    with pytest.raises(RuntimeError, match="injected"):
+        main(["run", "study.toml", "--out", "out", "--quiet", "--set", "spring.k_s_count=4"])
+    assert snapshot(workspace / "out") == old and leftovers(workspace) == []

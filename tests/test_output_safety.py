@@ -145,14 +145,19 @@ def test_file_as_out_refused(workspace, capsys):
             "--out nowhere/out", "does not exist")
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root may write to any folder")
-def test_unwritable_folder_refused(workspace, capsys):
+def test_unwritable_folder_refused(workspace, capsys, monkeypatch):
     locked = workspace / "locked"
     locked.mkdir()
     locked.chmod(0o500)
+    if os.geteuid() == 0:  # root writes anywhere: let access() answer as for another user
+        real = os.access
+        monkeypatch.setattr(output_paths.os, "access", lambda p, mode: real(p, mode) and
+                            Path(p).resolve() != locked.resolve())
     try:
         refused(["simulate", *SIMULATE, "--out", "locked/t.csv"], capsys, workspace,
                 "--out locked/t.csv", "not writable")
+        refused(["run", "study.toml", "--out", "locked/out", "--quiet"], capsys, workspace,
+                "--out locked/out", "not writable")
     finally:
         locked.chmod(0o700)
 

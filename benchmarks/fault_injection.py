@@ -146,6 +146,8 @@ class Case:
     """Paths (relative to the work folder) a successful case must remove (marked leftovers)."""
     check: Callable[[Path, str], str | None] | None = None
     """Extra check (work folder, stderr) -> a failure reason or None."""
+    warn: bool = True
+    """With code (0, 2): an accepted input must be warned about, naming the needles."""
     owner: str = "13a"
     """Which half of the issue the class belongs to (13a: file safety, 13b: the rest)."""
 
@@ -524,17 +526,18 @@ def cases() -> list[Case]:  # noqa: C901 - a table of cases
     add(Case("fit --scale F_l=1e308", "huge sizes",
              ["fit", "log.csv", *FIT_K_S, "--scale", "F_l=1e308"], {"log.csv": step_log},
              needles=("--scale",), owner="13b"))
+    # Listing a finite (if absurd) catalog value is legitimate; `run` must refuse it (below).
     add(Case("catalog motors CSV cell 1e308", "huge sizes", ["catalog", "--motors-csv", "m.csv"],
              {"m.csv": MOTOR_HEADER + MOTOR_ROW.format(J="1e308")}, needles=("m.csv",),
-             owner="13b"))
+             code=(0, 2), warn=False, owner="13b"))
     add(Case("run motors CSV cell 1e308", "huge sizes", run,
              study(replace_study('motors = ["kollmorgen-tbm-6025-a"]',
                                  'motors = ["test-motor"]\nmotors_csv = "m.csv"'),
                    ) | {"m.csv": MOTOR_HEADER + MOTOR_ROW.format(J="1e308")},
              needles=("m.csv",), owner="13b"))
-    add(Case("evaluate m_m = 1e-160 is flagged", "tiny m_m", [*ev, "--out", "m.csv"],
-             {"c.csv": CANDIDATES.replace("2,40,20000", "1e-160,40,20000")}, code=0,
-             outputs=("m.csv",), check=_not_ok_row("m.csv", 1), owner="13b"))
+    add(Case("evaluate m_m = 1e-160: right or flagged", "tiny m_m", [*ev, "--out", "m.csv"],
+             {"c.csv": CANDIDATES + "1e-160,635,315000,9,0.002,1350,0.25\n"}, code=0,
+             outputs=("m.csv",), check=_tiny_mass_row("m.csv", 2), owner="13b"))
     add(Case("simulate sine above Nyquist", "Nyquist",
              ["simulate", *SIM, "--scenario", "sine", "--amplitude-N", "100", "--frequency-hz",
               "600", "--out", "t.csv"], {}, code=(0, 2), needles=("--frequency-hz",),
@@ -580,15 +583,27 @@ def _host() -> str:
     return output_paths._HOST
 
 
-def _not_ok_row(path: str, row: int):
-    def check(work: Path, err: str) -> str | None:
-        import csv
+def _tiny_mass_row(path: str, row: int):
+    """Row `row` has m_m = 1e-160: its LFB must be the m_m -> 0 limit of eq 16 or be flagged.
 
+    With W^2 = w^2 m_m / k_s negligible, eq 16 reads F_sat / sqrt(1 + (b_emf w / k_s)^2) >=
+    F_req with b_emf = b_m + F_sat / V_sat, so w = k_s sqrt((F_sat/F_req)^2 - 1) / b_emf."""
+    import csv
+    import math
+
+    def check(work: Path, err: str) -> str | None:
         with open(work / path, newline="", encoding="utf-8") as fh:
-            rows = list(csv.DictReader(fh))
-        r = rows[row]
-        if r["status"] == "ok":
-            return f"row {row + 2} of {path}: status ok with lfb_hz={r['lfb_hz']}"
+            r = list(csv.DictReader(fh))[row]
+        if r["status"] != "ok":
+            return None
+        f_req = float(EVAL[1])
+        m = {k: float(r[k]) for k in ("k_s", "b_m", "F_sat", "V_sat")}
+        exact_hz = (m["k_s"] * math.sqrt((m["F_sat"] / f_req) ** 2 - 1)
+                    / (m["b_m"] + m["F_sat"] / m["V_sat"]) / (2 * math.pi))
+        got = float(r["lfb_hz"]) if r["lfb_hz"] else math.nan
+        # 1e-6: the closed forms agree with oracles to 1e-6 in float64 (README)
+        if not abs(got - exact_hz) <= 1e-6 * exact_hz:
+            return f"row {row + 2}: status ok with lfb_hz={got}, exact {exact_hz:.6g} Hz"
         return None
     return check
 
@@ -790,7 +805,7 @@ def judge(case: Case, work: Path, box: Path, before: dict, result: dict) -> str 
         for needle in case.needles:
             if needle not in err:
                 return f"message does not name {needle!r}: {err.strip()!r}"
-    elif code == 0 and isinstance(case.code, tuple):
+    elif code == 0 and isinstance(case.code, tuple) and case.warn:
         for needle in case.needles:  # a warning must name the flag too
             if needle not in err:
                 return f"accepted without a warning naming {needle!r}"

@@ -303,7 +303,8 @@ def cases() -> list[Case]:  # noqa: C901 - a table of cases
                                                               "folder name"),
                                ("missing parent", "no/m.csv", "does not exist"),
                                ("below a file", "notes.txt/m.csv", "is a file"),
-                               ("long name", "m" * 240 + ".csv", "longer than")):
+                               ("long name", "m" * 240 + ".csv", "longer than"),
+                               ("newline in a missing folder", "a\nb/m.csv", "does not exist")):
         add(Case(f"evaluate --out {label}", "file as out", [*ev, "--out", out],
                  {"c.csv": CANDIDATES, "sub": _folder("x"), "notes.txt": "a user's file\n"},
                  needles=(needle,)))

@@ -112,10 +112,16 @@ def foreign_entries(folder: str | os.PathLike) -> list[str]:
     return [e for e in _listing(folder) if e not in listed]
 
 
+def _show(path: str | os.PathLike) -> str:
+    """A path as the person typed it; quoted when empty or holding control characters, so a
+    message stays one line."""
+    text = os.fspath(path)
+    return text if text and text.isprintable() else repr(text)
+
+
 def _describe(path: str | os.PathLike, flag: str) -> str:
     """How a message names a path: the flag and the path as the person typed it."""
-    text = os.fspath(path)
-    return f"{flag} {text or repr('')}" if flag else text
+    return f"{flag} {_show(path)}" if flag else _show(path)
 
 
 def _check_text(path: str | os.PathLike, flag: str) -> Path:
@@ -161,11 +167,11 @@ def _check_folder_for(path: Path, label: str, create: bool) -> None:
     except OSError:
         is_dir = False
     if st is not None and not is_dir:
-        raise UserError(f"{label}: {probe} is a file, not a folder")
+        raise UserError(f"{label}: {_show(probe)} is a file, not a folder")
     if probe != parent and not create:
-        raise UserError(f"{label}: output folder {parent} does not exist")
+        raise UserError(f"{label}: output folder {_show(parent)} does not exist")
     if not os.access(probe, os.W_OK | os.X_OK):
-        raise UserError(f"{label}: folder {probe} is not writable")
+        raise UserError(f"{label}: folder {_show(probe)} is not writable")
 
 
 def check_output_file(path: str | os.PathLike, flag: str = "",
@@ -213,11 +219,11 @@ def check_outputs(outputs: Sequence[tuple[str, str | os.PathLike | None]],
     for i, (flag, text, path) in enumerate(given):
         for other_flag, other_text, other in given[:i]:
             if same_file(path, other):
-                raise UserError(f"{flag} {text}: same file as {other_flag} {other_text}; give "
-                                "each output its own path")
+                raise UserError(f"{flag} {_show(text)}: same file as {other_flag} "
+                                f"{_show(other_text)}; give each output its own path")
         for in_flag, in_path in inputs:
             if same_file(path, in_path):
-                raise UserError(f"{flag} {text}: is the input {os.fspath(in_path)} "
+                raise UserError(f"{flag} {_show(text)}: is the input {_show(in_path)} "
                                 f"({in_flag}); an output never overwrites an input: choose "
                                 "another path")
 
@@ -252,7 +258,7 @@ def check_results_folder(path: str | os.PathLike, flag: str = "--out",
                             "that does not contain it")
         for source in inputs:
             if _inside(Path(source), p):
-                raise UserError(f"{label}: holds the input {source}; results "
+                raise UserError(f"{label}: holds the input {_show(source)}; results "
                                 "replace the folder whole: choose another folder")
     if st is not None:
         if stat.S_ISLNK(st.st_mode):

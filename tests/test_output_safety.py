@@ -301,3 +301,20 @@ def test_error_between_the_two_renames_puts_the_previous_results_back(workspace,
     with pytest.raises(RuntimeError, match="injected"):
         main(["run", "study.toml", "--out", "out", "--quiet", "--set", "spring.k_s_count=4"])
     assert snapshot(workspace / "out") == old and leftovers(workspace) == []
+
+
+def test_full_disk_while_writing_is_one_message_and_keeps_the_previous_file(
+        workspace, capsys, monkeypatch):
+    import errno
+
+    from sea_opt import evaluate
+
+    (workspace / "c.csv").write_text(CANDIDATES)
+    (workspace / "m.csv").write_text("previous metrics\n")
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", "m.csv")
+
+    monkeypatch.setattr(evaluate, "_evaluate_chunk", full)
+    refused(["evaluate", "c.csv", "--out", "m.csv", *EVALUATE_FLAGS], capsys, workspace,
+            "m.csv", "No space left on device")

@@ -228,6 +228,20 @@ def check_outputs(outputs: Sequence[tuple[str, str | os.PathLike | None]],
                                 "another path")
 
 
+def record_in_results_folder(folder: str | os.PathLike, *entries: str) -> None:
+    """Add `entries` (paths relative to `folder`) to the marker of results folder `folder`,
+    for a command that writes a file into a folder sea-opt wrote (so a later run may still
+    replace it). Nothing happens when `folder` is not a marked results folder."""
+    folder = Path(folder)
+    marker = _marker(folder)
+    if marker is None:
+        return
+    files = sorted({*marker["files"], *(Path(e).as_posix() for e in entries)})
+    with atomic_file(folder / MANIFEST_NAME) as tmp:
+        tmp.write_text(manifest_text(marker.get("study", folder.name),
+                                     marker.get("kind", "results"), files), encoding="utf-8")
+
+
 def _inside(path: Path, folder: Path) -> bool:
     try:
         p, f = os.path.realpath(path), os.path.realpath(folder)

@@ -318,3 +318,15 @@ def test_full_disk_while_writing_is_one_message_and_keeps_the_previous_file(
     monkeypatch.setattr(evaluate, "_evaluate_chunk", full)
     refused(["evaluate", "c.csv", "--out", "m.csv", *EVALUATE_FLAGS], capsys, workspace,
             "m.csv", "No space left on device")
+
+
+def test_a_file_recorded_in_a_results_folder_keeps_it_replaceable(workspace, capsys):
+    """A command that adds a file to a results folder records it in the marker; the folder
+    stays replaceable. An unrecorded addition is refused (see test_foreign_file_...)."""
+    assert main(["run", "study.toml", "--out", "mine", "--quiet"]) == 0
+    (workspace / "mine" / "report.html").write_text("<html></html>\n")
+    assert output_paths.foreign_entries(workspace / "mine") == ["report.html"]
+    output_paths.record_in_results_folder(workspace / "mine", "report.html")
+    assert output_paths.foreign_entries(workspace / "mine") == []
+    assert main(["run", "study.toml", "--out", "mine", "--quiet"]) == 0
+    assert not (workspace / "mine" / "report.html").exists()

@@ -32,11 +32,14 @@ def test_every_row_sourced_and_plausible():
     for m in motors.values():
         assert m.source and m.source_url.startswith("http")
         r = m.motor
-        # Plausible ranges for 20 W - 1 kW brushless motors.
-        assert 1e-7 < r.rotor_inertia_kg_m2 < 1e-2
-        assert 0.01 < r.continuous_torque_N_m <= r.peak_torque_N_m < 50
-        assert 50 < r.no_load_speed_rad_s < 2000
-        assert 0.05 < r.mass_kg < 10
+        # Plausible ranges for 10 W - 1.6 kW brushless motors, the upper ends set by the
+        # largest frameless torque motor shipped (Allied MF0255100, 255 mm: 0.038 kg m2,
+        # 703 N m intermittent, 286 rpm no load, 20.4 kg); a unit slip (x1000, x9.55) still
+        # lands outside.
+        assert 1e-7 < r.rotor_inertia_kg_m2 < 0.1
+        assert 0.01 < r.continuous_torque_N_m <= r.peak_torque_N_m < 1000
+        assert 20 < r.no_load_speed_rad_s < 2000
+        assert 0.05 < r.mass_kg < 30
     for g in catalog.load_gearboxes().values():
         assert g.ratio > 1 and g.input_inertia_kg_m2 > 0 and g.source
     leads = catalog.load_leads_mm()
@@ -130,14 +133,14 @@ def test_catalog_size_breadth_and_low_power_end():
 
 
 def test_catalog_top_end_as_shipped():
-    # What docs/catalog.md claims for the top of the range: the TQ ILM-E85x30 star-parallel
-    # winding, 3.3 N m x 2570 rpm / 2 = 444 W, is the largest row (the star-serial winding of
-    # the same kit gives half: 223 W). A row dropped or a unit slip in it fails here.
+    # What docs/catalog.md claims for the top of the range: the Allied MegaFlux MF0255100 48 V
+    # winding, continuous 103.5 N m (k_t 1.505 x I_nom 68.8 A) x 286.48 rpm / 2 = 1553 W, is the
+    # largest row. A row dropped or a unit slip in it fails here.
     motors = catalog.load_motors()
     top = max(motors.values(), key=continuous_power_W)
-    assert top.name == "tq-ilm-e85x30-star-parallel"
-    assert continuous_power_W(top) == pytest.approx(3.3 * 2570 * 2 * math.pi / 60 / 2, rel=1e-12)
-    assert continuous_power_W(top) >= 400
+    assert top.name == "allied-mf0255100-48v"
+    assert continuous_power_W(top) == pytest.approx(103.5 * 286.48 * 2 * math.pi / 60 / 2,
+                                                    rel=1e-12)
 
 
 def test_tq_windings_share_the_rotor_and_scale_speed_with_torque_constant():
@@ -161,9 +164,38 @@ def test_tq_windings_share_the_rotor_and_scale_speed_with_torque_constant():
     assert speed_ratio == pytest.approx(kt_ratio, rel=0.01)
 
 
-@pytest.mark.xfail(strict=True, reason="catalog high-power end not yet met: the largest row "
-                   "gives 444 W, none reaches ~700 W continuous (docs/catalog.md, 'Not done')")
-def test_catalog_reaches_about_one_kilowatt():
-    # Continuous torque x no-load speed / 2 >= 700 W: the 1 kW end of the span.
-    # Strict: it fails loudly once a row meets it, so the marker gets removed.
-    assert max(continuous_power_W(m) for m in catalog.load_motors().values()) >= 700
+def test_catalog_spans_400_W_to_1500_W():
+    # The high-power span: rows from 400 W to at least 1.5 kW continuous (continuous
+    # torque x no-load speed / 2), at least five of them at or above 700 W, and every row
+    # above 444 W (the old top) sourced to the shared datasheet table's Allied rows.
+    powers = {m.name: continuous_power_W(m) for m in catalog.load_motors().values()}
+    assert max(powers.values()) >= 1500
+    assert sum(1 for p in powers.values() if p >= 700) >= 5
+    assert sum(1 for p in powers.values() if 400 <= p < 700) >= 5
+
+
+def test_doubtful_inertia_rows_stay_flagged(capsys):
+    # The shared table flags the rotor inertia of every 010/008 and 075/044 Allied stack as
+    # doubtful (it differs between windings of one rotor in the compilation). The 48 V rows
+    # of those stacks (MF0255010, MF0255075, MF0150075, MF0210075, MF0127044) keep the flag,
+    # and `sea-opt catalog` prints it.
+    motors = catalog.load_motors()
+    flagged = {n for n, m in motors.items() if "rotor inertia" in m.doubtful}
+    assert flagged == {"allied-mf0255010-48v", "allied-mf0255075-48v", "allied-mf0150075-48v",
+                       "allied-mf0210075-48v", "allied-mf0127044-48v"}
+    assert main(["catalog"]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if x.strip().startswith("allied-mf0255075-48v"))
+    assert "DOUBTFUL" in line
+
+
+def test_allied_rows_pass_the_emf_balance_tightly():
+    # The shared table's sanity check: K_t omega_0 / V is 0.93-0.98 for the 48 V Allied rows
+    # (sinusoidal windings, no-load IR drop); a row misread from a 150 V or 300 V winding of
+    # the same stack gives 0.5-0.8 or above 1.5 and fails.
+    for m in catalog.load_motors().values():
+        if m.manufacturer != "Allied Motion":
+            continue
+        r = m.motor
+        ratio = r.torque_constant_N_m_per_A * r.no_load_speed_rad_s / m.nominal_voltage_V
+        assert 0.9 < ratio < 1.0, (m.name, ratio)

@@ -46,7 +46,9 @@ MOTOR_COLUMNS = ("name", "manufacturer", "part_number", "construction", "nominal
 _MOTOR_REQUIRED = ("nominal_voltage_V", "rotor_inertia_g_cm2", "torque_constant_mN_m_per_A",
                    "continuous_torque_mN_m", "peak_torque_mN_m", "no_load_speed_rpm", "mass_g")
 _MOTOR_OPTIONAL = ("terminal_resistance_ohm",
-                   "thermal_resistance_K_per_W")
+                   "thermal_resistance_K_per_W", "winding_thermal_time_constant_s")
+MOTOR_OPTIONAL_COLUMNS = ("winding_thermal_time_constant_s", "doubtful")
+"""Columns a motors CSV may omit (read as blank): older user files stay valid."""
 
 GEARBOX_COLUMNS = ("name", "manufacturer", "part_number", "ratio", "input_inertia_g_cm2",
                    "mass_g", "efficiency", "source", "source_url")
@@ -57,8 +59,10 @@ LEAD_COLUMNS = ("lead_mm", "source", "source_url")
 class CatalogMotor:
     """A catalog motor: the `Motor` record (SI) plus what the datasheet says about it.
 
-    nominal_voltage_V [V]; terminal_resistance_ohm [Ω] and thermal_resistance_K_per_W [K/W]
-    are None where the datasheet does not print them.
+    nominal_voltage_V [V]; terminal_resistance_ohm [Ω], thermal_resistance_K_per_W [K/W]
+    (winding to ambient) and winding_thermal_time_constant_s [s] are None where the datasheet
+    does not print them. `doubtful` says which of the row's values the source makes doubtful
+    ("" when none); `sea-opt catalog` and study results repeat it.
     """
 
     motor: Motor
@@ -74,10 +78,22 @@ class CatalogMotor:
     source_url: str
     origin: str
     """The file the row came from."""
+    winding_thermal_time_constant_s: float | None = None
+    doubtful: str = ""
 
     @property
     def name(self) -> str:
         return self.motor.name
+
+    @property
+    def torque_constant_N_m_per_A(self) -> float:
+        """K_t [N m/A] (SI; the CSV holds mN m/A)."""
+        return self.motor.torque_constant_N_m_per_A
+
+    @property
+    def rotor_inertia_kg_m2(self) -> float:
+        """Rotor inertia [kg m²] (SI; the CSV holds g cm²)."""
+        return self.motor.rotor_inertia_kg_m2
 
 
 @dataclass(frozen=True)
@@ -120,16 +136,19 @@ def _number(path: Path, row: int, column: str, text: str, *, optional: bool,
     return value
 
 
-def _table(path: Path, columns: tuple[str, ...]) -> list[dict[str, str]]:
+def _table(path: Path, columns: tuple[str, ...],
+           optional: tuple[str, ...] = ()) -> list[dict[str, str]]:
+    """Rows of `path` as dicts; `optional` columns may be absent from the header (read "")."""
     header, rows = read_csv_table(path)
-    missing = [c for c in columns if c not in header]
+    missing = [c for c in columns if c not in header and c not in optional]
     if missing:
         raise UserError(f"{path}: missing column(s) {', '.join(repr(c) for c in missing)}")
-    extra = [c for c in header if c not in columns]
+    extra = [c for c in header if c not in columns and c not in optional]
     if extra:
         raise UserError(f"{path}: unknown column(s) {', '.join(repr(c) for c in extra)}; "
-                        f"expected {', '.join(columns)}")
-    return [dict(zip(header, r, strict=True)) for r in rows]
+                        f"expected {', '.join(columns + optional)}")
+    blank = {c: "" for c in optional if c not in header}
+    return [{**blank, **dict(zip(header, r, strict=True))} for r in rows]
 
 
 def load_motors(path: str | os.PathLike | None = None) -> dict[str, CatalogMotor]:
@@ -139,7 +158,7 @@ def load_motors(path: str | os.PathLike | None = None) -> dict[str, CatalogMotor
     """
     p = Path(path) if path is not None else _default("motors.csv")
     out: dict[str, CatalogMotor] = {}
-    for i, row in enumerate(_table(p, MOTOR_COLUMNS), start=2):
+    for i, row in enumerate(_table(p, MOTOR_COLUMNS, MOTOR_OPTIONAL_COLUMNS), start=2):
         name = row["name"].strip()
         if not name:
             raise UserError(f"{p}: row {i}, column 'name': a name is required")
@@ -164,6 +183,8 @@ def load_motors(path: str | os.PathLike | None = None) -> dict[str, CatalogMotor
             nominal_voltage_V=v["nominal_voltage_V"],
             terminal_resistance_ohm=o["terminal_resistance_ohm"],
             thermal_resistance_K_per_W=o["thermal_resistance_K_per_W"],
+            winding_thermal_time_constant_s=o["winding_thermal_time_constant_s"],
+            doubtful=row["doubtful"].strip(),
             peak_torque_basis=row["peak_torque_basis"].strip(),
             speed_basis=row["speed_basis"].strip(), source=row["source"].strip(),
             source_url=row["source_url"].strip(), origin=str(p))

@@ -32,9 +32,12 @@ def run(args: argparse.Namespace) -> int:
           f"{'n0 [rpm]':>9s} {'mass [g]':>9s}")
     for name, m in motors.items():
         r = m.motor
+        flag = "  DOUBTFUL" if m.doubtful else ""
         print(f"  {name:30s} {r.rotor_inertia_kg_m2 / catalog.G_CM2:10.4g} "
               f"{r.continuous_torque_N_m * 1e3:14.4g} {r.peak_torque_N_m * 1e3:14.4g} "
-              f"{r.no_load_speed_rad_s / catalog.RPM:9.4g} {r.mass_kg * 1e3:9.4g}")
+              f"{r.no_load_speed_rad_s / catalog.RPM:9.4g} {r.mass_kg * 1e3:9.4g}{flag}")
+        if m.doubtful:
+            print(f"      doubtful: {m.doubtful}")
         if args.sources:
             print(f"      {m.manufacturer} {m.part_number}: {m.source} <{m.source_url}>")
     if args.motors_csv is None:

@@ -79,6 +79,41 @@ class Motor:
                 f"Motor.peak_torque_N_m ({self.peak_torque_N_m})")
 
 
+def voltage_limited_torque_N_m(speed_rad_s: float, torque_constant_N_m_per_A: float,
+                               terminal_resistance_ohm: float, bus_voltage_V: float) -> float:
+    """K_t (V − K_t ω)/R [N m]: the torque a bus of V [V] drives at speed ω [rad/s] through
+    the winding resistance R [Ω], with the back-EMF constant K_e = K_t (SI). The straight
+    torque-speed line from stall K_t V/R to no-load V/K_t (driving quadrant)."""
+    k = torque_constant_N_m_per_A
+    return k * (bus_voltage_V - k * speed_rad_s) / terminal_resistance_ohm
+
+
+def motor_envelope(motor: Motor, bus_voltage_V: float,
+                   terminal_resistance_ohm: float | None = None,
+                   current_limit_A: float | None = None) -> tuple[float, float]:
+    """(τ_0 [N m], ω_0 [rad/s]) of the one straight line eq 12 draws for this motor and drive.
+
+    The driving-quadrant envelope is min(τ_peak, K_t I_max, K_t (V − K_t ω)/R): the motor's
+    torque rating, the drive's current limit and the bus voltage's torque-speed line. Eq 12
+    allows one line τ_0 (1 − ω/ω_0); with ω_0 = V/K_t (the voltage line's own no-load speed,
+    not a printed speed) and τ_0 = the envelope at ω = 0, that line lies on or under the
+    envelope at every speed (it is the chord under both the flat limits and the voltage line,
+    which share ω_0), so the paper's model stays conservative. R None: the voltage line's stall
+    end is not known and τ_0 is min(τ_peak, K_t I_max).
+    """
+    _check_positive("motor_envelope", "bus_voltage_V", bus_voltage_V)
+    k = motor.torque_constant_N_m_per_A
+    tau0 = motor.peak_torque_N_m
+    if current_limit_A is not None:
+        _check_positive("motor_envelope", "current_limit_A", current_limit_A)
+        tau0 = min(tau0, k * current_limit_A)
+    if terminal_resistance_ohm is not None:
+        _check_positive("motor_envelope", "terminal_resistance_ohm", terminal_resistance_ohm)
+        tau0 = min(tau0, voltage_limited_torque_N_m(0.0, k, terminal_resistance_ohm,
+                                                    bus_voltage_V))
+    return tau0, bus_voltage_V / k
+
+
 @dataclass(frozen=True)
 class Ballscrew:
     """A ballscrew: rotary motor motion to linear nut motion.

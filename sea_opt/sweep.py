@@ -32,7 +32,7 @@ import numpy as np
 from . import catalog, constraints, model, pareto, space
 from ._types import TWO_PI
 from .errors import ConfigError, UserError
-from .hardware import Gearbox, Plant, Spring
+from .hardware import Gearbox, Plant, Spring, motor_envelope
 from .io import atomic_directory, format_float
 from .study import StudySummary, config_hash
 from .sweep_config import OBJECTIVES, resolve
@@ -97,6 +97,19 @@ def cap_peak_current(m: catalog.CatalogMotor, peak_current_A: float) -> catalog.
         f"K_t x {peak_current_A!r} A amplifier peak current (below the {m.peak_torque_basis})"))
 
 
+def at_bus_voltage(m: catalog.CatalogMotor, bus_voltage_V: float) -> catalog.CatalogMotor:
+    """The motor on a drive bus of `bus_voltage_V` [V] (hardware.motor_envelope): no-load
+    speed V/K_t [rad/s], peak torque min(T_peak, K_t V/R) [N m] (continuous torque capped
+    likewise); the bases say so."""
+    tau0, omega0 = motor_envelope(m.motor, bus_voltage_V, m.terminal_resistance_ohm)
+    motor = dataclasses.replace(m.motor, peak_torque_N_m=tau0, no_load_speed_rad_s=omega0,
+                                continuous_torque_N_m=min(m.motor.continuous_torque_N_m, tau0))
+    peak_basis = m.peak_torque_basis if tau0 >= m.motor.peak_torque_N_m else (
+        f"stall torque K_t x {bus_voltage_V!r} V / R (below the {m.peak_torque_basis})")
+    return dataclasses.replace(m, motor=motor, peak_torque_basis=peak_basis, speed_basis=(
+        f"no-load speed {bus_voltage_V!r} V / K_t (bus voltage; printed: {m.speed_basis})"))
+
+
 def _paths(cfg_path: Path, value: str) -> Path:
     p = Path(value)
     return p if p.is_absolute() else cfg_path.parent / p
@@ -129,6 +142,8 @@ def setup(config: dict, path: Path) -> Setup:
     if not motors:
         raise ConfigError(f"{path}: parts: no motors (use_catalog = false and no motors_csv)")
     chosen = _select(c["parts"]["motors"], motors, "motor", "parts.motors", path)
+    if c["parts"]["bus_voltage_V"] is not None:
+        motors = {n: at_bus_voltage(motors[n], c["parts"]["bus_voltage_V"]) for n in chosen}
     if c["parts"]["peak_current_A"] is not None:
         motors = {n: cap_peak_current(motors[n], c["parts"]["peak_current_A"]) for n in chosen}
     sp, r, t = c["spring"], c["requirements"], c["transmission"]

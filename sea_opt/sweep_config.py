@@ -95,6 +95,11 @@ COMMON = {
         "peak_current_A": Key(NUM, None, _pos, "a positive number",
                               "amplifier peak current [A]: caps each motor's peak torque "
                               "(and continuous torque) at K_t x I_peak; unset: no cap"),
+        "bus_voltage_V": Key(NUM, None, _pos, "a positive number",
+                             "drive bus voltage [V]: each motor's no-load speed becomes V/K_t "
+                             "and its peak torque at most the stall torque K_t V/R (R where "
+                             "printed), hardware.motor_envelope; unset: the printed no-load "
+                             "speed and peak torque"),
     },
     "gains": {
         "mode": Key((str,), "targets", lambda x: x in ("targets", "grid"),

@@ -22,6 +22,7 @@ A user adds parts with a CSV of the same columns, named in the study (`parts.mot
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 from dataclasses import dataclass
@@ -52,6 +53,26 @@ MOTOR_OPTIONAL_COLUMNS = ("winding_thermal_time_constant_s", "doubtful")
 
 GEARBOX_COLUMNS = ("name", "manufacturer", "part_number", "ratio", "input_inertia_g_cm2",
                    "mass_g", "efficiency", "source", "source_url")
+GEARBOX_RATING_COLUMNS = ("rated_torque_N_m", "repeated_peak_torque_N_m",
+                          "average_torque_limit_N_m", "momentary_peak_torque_N_m",
+                          "max_input_speed_rpm", "average_input_speed_limit_rpm",
+                          "stiffness_T1_N_m", "stiffness_T2_N_m", "stiffness_K1_N_m_per_rad",
+                          "stiffness_K2_N_m_per_rad", "stiffness_K3_N_m_per_rad",
+                          "backlash_arcmin")
+"""Optional gearbox columns (blank: not printed, not checked); output-side torques [N m],
+input speeds [rpm], piecewise torsional stiffness K1/K2/K3 [N m/rad] with knees T1/T2 [N m],
+backlash [arcmin]."""
+GEARBOX_OPTIONAL_COLUMNS = GEARBOX_RATING_COLUMNS + ("doubtful",)
+BALLSCREW_COLUMNS = ("name", "manufacturer", "part_number", "lead_mm", "nominal_diameter_mm",
+                     "thread_minor_diameter_mm", "ball_circle_diameter_mm",
+                     "dynamic_load_rating_N", "static_load_rating_N", "rigidity_N_per_um",
+                     "nut_mass_g", "DN_limit_mm_rpm", "max_speed_rpm", "efficiency_forward",
+                     "efficiency_backdrive", "doubtful", "source", "source_url")
+_BALLSCREW_REQUIRED = ("lead_mm", "nominal_diameter_mm", "dynamic_load_rating_N",
+                       "static_load_rating_N")
+_BALLSCREW_OPTIONAL = ("thread_minor_diameter_mm", "ball_circle_diameter_mm",
+                       "rigidity_N_per_um", "nut_mass_g", "DN_limit_mm_rpm", "max_speed_rpm",
+                       "efficiency_forward", "efficiency_backdrive")
 LEAD_COLUMNS = ("lead_mm", "source", "source_url")
 
 
@@ -108,6 +129,36 @@ class CatalogGearbox:
     input_inertia_kg_m2: float
     mass_kg: float
     efficiency: float | None
+    source: str
+    source_url: str
+    origin: str
+    ratings: dict[str, float | None] = dataclasses.field(default_factory=dict)
+    """GEARBOX_RATING_COLUMNS → value in the column's unit, None where blank."""
+    doubtful: str = ""
+
+
+@dataclass(frozen=True)
+class CatalogBallscrew:
+    """A ballscrew row: lead and diameters [mm], load ratings C_a (dynamic) and C_0a (static)
+    [N], nut rigidity [N/µm], nut mass [g], DN limit [mm rpm], printed max speed [rpm],
+    forward and back-drive efficiency [-]; None where the catalogue prints nothing."""
+
+    name: str
+    manufacturer: str
+    part_number: str
+    lead_mm: float
+    nominal_diameter_mm: float
+    thread_minor_diameter_mm: float | None
+    ball_circle_diameter_mm: float | None
+    dynamic_load_rating_N: float
+    static_load_rating_N: float
+    rigidity_N_per_um: float | None
+    nut_mass_g: float | None
+    DN_limit_mm_rpm: float | None
+    max_speed_rpm: float | None
+    efficiency_forward: float | None
+    efficiency_backdrive: float | None
+    doubtful: str
     source: str
     source_url: str
     origin: str
@@ -197,7 +248,7 @@ def load_gearboxes(path: str | os.PathLike | None = None) -> dict[str, CatalogGe
     """Rotary gearboxes from `path` (default: the shipped catalog), keyed by name."""
     p = Path(path) if path is not None else _default("gearboxes.csv")
     out: dict[str, CatalogGearbox] = {}
-    for i, row in enumerate(_table(p, GEARBOX_COLUMNS), start=2):
+    for i, row in enumerate(_table(p, GEARBOX_COLUMNS, GEARBOX_OPTIONAL_COLUMNS), start=2):
         name = row["name"].strip()
         if not name or name in out:
             raise UserError(f"{p}: row {i}, column 'name': missing or repeated name {name!r}")
@@ -212,7 +263,43 @@ def load_gearboxes(path: str | os.PathLike | None = None) -> dict[str, CatalogGe
                                         optional=False) * G_CM2,
             mass_kg=_number(p, i, "mass_g", row["mass_g"], optional=False) * MILLI,
             efficiency=eff, source=row["source"].strip(), source_url=row["source_url"].strip(),
-            origin=str(p))
+            origin=str(p), doubtful=row["doubtful"].strip(),
+            ratings={c: _number(p, i, c, row[c], optional=True)
+                     for c in GEARBOX_RATING_COLUMNS})
+        _check_stiffness_knees(p, i, out[name].ratings)
+    return out
+
+
+def _check_stiffness_knees(p: Path, i: int, r: dict[str, float | None]) -> None:
+    keys = ("stiffness_T1_N_m", "stiffness_T2_N_m", "stiffness_K1_N_m_per_rad",
+            "stiffness_K2_N_m_per_rad", "stiffness_K3_N_m_per_rad")
+    given = [r[k] is not None for k in keys]
+    if any(given) and not all(given):
+        raise UserError(f"{p}: row {i}: the torsional stiffness needs all of "
+                        f"{', '.join(keys)} or none")
+    if all(given) and r["stiffness_T1_N_m"] >= r["stiffness_T2_N_m"]:
+        raise UserError(f"{p}: row {i}: stiffness_T1_N_m must be below stiffness_T2_N_m")
+
+
+def load_ballscrews(path: str | os.PathLike | None = None) -> dict[str, CatalogBallscrew]:
+    """Ballscrews from `path` (default: the shipped catalog), keyed by name, in file order."""
+    p = Path(path) if path is not None else _default("ballscrews.csv")
+    out: dict[str, CatalogBallscrew] = {}
+    for i, row in enumerate(_table(p, BALLSCREW_COLUMNS), start=2):
+        name = row["name"].strip()
+        if not name or name in out:
+            raise UserError(f"{p}: row {i}, column 'name': missing or repeated name {name!r}")
+        v = {c: _number(p, i, c, row[c], optional=False) for c in _BALLSCREW_REQUIRED}
+        o = {c: _number(p, i, c, row[c], optional=True) for c in _BALLSCREW_OPTIONAL}
+        for c in ("efficiency_forward", "efficiency_backdrive"):
+            if o[c] is not None and o[c] > 1:
+                raise UserError(f"{p}: row {i}, column {c!r}: must lie in (0, 1], got {o[c]}")
+        if not row["source"].strip():
+            raise UserError(f"{p}: row {i}, column 'source': every part needs its source")
+        out[name] = CatalogBallscrew(
+            name=name, manufacturer=row["manufacturer"].strip(),
+            part_number=row["part_number"].strip(), **v, **o, doubtful=row["doubtful"].strip(),
+            source=row["source"].strip(), source_url=row["source_url"].strip(), origin=str(p))
     return out
 
 

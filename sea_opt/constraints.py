@@ -46,18 +46,61 @@ class Limits:
     travel: Scalar
     zeta_min: Scalar
     zeta_max: Scalar
+    average_speed: Scalar = 0.0
+    """task mean speed [m/s] (0: unset), against the transmission's average input speed
+    limit and in its rating life"""
+    life_h: Scalar = 0.0
+    """required L10 rating life [h] of the ballscrew (0: unset)"""
+    life_mean_force: Scalar = 0.0
+    """mean axial load F_m [N] of the life formula (the cube-mean of the task's load)"""
+
+
+@jax.tree_util.register_dataclass
+@dataclass(frozen=True)
+class Ratings:
+    """A transmission's ratings seen at its output (SI: N or N m, m/s or rad/s; +inf where the
+    datasheet prints none, so the constraint never binds).
+
+    repeated_peak: load every task cycle may reach (gear repeated-peak torque, maxon
+    intermittent torque, ballscrew static load rating C_0a); momentary_peak: load the motor
+    may put through it at most (gear momentary peak; else the repeated peak); average_load:
+    limit on the task's RMS load (gear average-torque limit, else its rated torque);
+    max_speed, average_speed: input-speed limits divided by the reduction N (ballscrew: the
+    lower of the permissible critical speed and the DN limit); buckling: Euler load of the
+    screw shaft [N]; dynamic_load: ballscrew C_a [N]; reduction: N [rad/m or -] (for the
+    life's revolutions).
+    """
+
+    repeated_peak: Array
+    momentary_peak: Array
+    average_load: Array
+    max_speed: Array
+    average_speed: Array
+    buckling: Array
+    dynamic_load: Array
+    reduction: Array
+
+
+RATING_FIELDS = ("repeated_peak", "momentary_peak", "average_load", "max_speed",
+                 "average_speed", "buckling", "dynamic_load")
+"""Rating fields carried per (motor, transmission) pair (sea_opt.space), + inf when unrated."""
 
 
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
 class Candidate:
     """What a constraint may look at: lumped plant, gains, closed-form metrics, and the
-    continuous force F_cont [N] the motor sustains through the transmission."""
+    continuous force F_cont [N] the motor sustains through the transmission; the
+    transmission's `ratings` (None: none known) and the spring's own stiffness `spring_k_s`
+    [N/m] where the plant's k_s is the series stiffness of spring and transmission (None:
+    the plant's)."""
 
     plant: Plant
     gains: model.Gains
     metrics: model.Metrics
     continuous_force: Array
+    ratings: Ratings | None = None
+    spring_k_s: Array | None = None
 
 
 def _ratio_over(value: Array, limit: Scalar) -> Array:
@@ -96,8 +139,10 @@ def continuous_force(c: Candidate, lim: Limits) -> Array:
 
 
 def spring_travel(c: Candidate, lim: Limits) -> Array:
-    """(F_peak/k_s)/travel − 1: the spring does not bottom out at the task peak force."""
-    deflection = lim.peak_force / c.plant.k_s
+    """(F_peak/k_s)/travel − 1: the spring does not bottom out at the task peak force
+    (k_s the spring's own stiffness, not the series stiffness with the transmission)."""
+    k_spring = c.plant.k_s if c.spring_k_s is None else c.spring_k_s
+    deflection = lim.peak_force / k_spring
     return jnp.where((lim.peak_force > 0) & jnp.isfinite(lim.travel),
                      deflection / lim.travel - 1.0, -jnp.inf)
 
@@ -120,6 +165,74 @@ def damping(c: Candidate, lim: Limits) -> Array:
     return jnp.maximum(lim.zeta_min - z, z - lim.zeta_max)
 
 
+def _unrated(c: Candidate) -> bool:
+    return c.ratings is None  # static: whether the study carries ratings at all
+
+
+def _over_rating(load: Array, rating: Array, given: Array) -> Array:
+    """load/rating − 1 where the load is given and the rating printed (finite), else −inf."""
+    ok = given & jnp.isfinite(rating)
+    return jnp.where(ok, load / jnp.where(ok, rating, 1.0) - 1.0, -jnp.inf)
+
+
+def transmission_repeated_peak(c: Candidate, lim: Limits) -> Array:
+    """F_peak/F_repeated − 1: the task peak load within the repeated-peak rating."""
+    if _unrated(c):
+        return jnp.asarray(-jnp.inf)
+    return _over_rating(lim.peak_force, c.ratings.repeated_peak, lim.peak_force > 0)
+
+
+def transmission_momentary_peak(c: Candidate, lim: Limits) -> Array:
+    """F_sat/F_momentary − 1: the largest force the motor can push through (eq 12's F_sat, e.g.
+    against an obstacle) within the momentary-peak rating."""
+    del lim
+    if _unrated(c):
+        return jnp.asarray(-jnp.inf)
+    return _over_rating(c.plant.F_sat, c.ratings.momentary_peak, jnp.asarray(True))
+
+
+def transmission_average_load(c: Candidate, lim: Limits) -> Array:
+    """F_rms/F_average − 1: the task RMS load within the average-load (or rated) rating."""
+    if _unrated(c):
+        return jnp.asarray(-jnp.inf)
+    return _over_rating(lim.rms_force, c.ratings.average_load, lim.rms_force > 0)
+
+
+def transmission_input_speed(c: Candidate, lim: Limits) -> Array:
+    """v_task/v_max − 1: the task speed within the transmission's input-speed limit (÷ N)."""
+    if _unrated(c):
+        return jnp.asarray(-jnp.inf)
+    return _over_rating(lim.task_speed, c.ratings.max_speed, lim.task_speed > 0)
+
+
+def transmission_average_speed(c: Candidate, lim: Limits) -> Array:
+    """v_mean/v_average − 1: the task mean speed within the average input-speed limit (÷ N)."""
+    if _unrated(c):
+        return jnp.asarray(-jnp.inf)
+    return _over_rating(lim.average_speed, c.ratings.average_speed, lim.average_speed > 0)
+
+
+def screw_buckling(c: Candidate, lim: Limits) -> Array:
+    """F_peak/P_Euler − 1: the screw shaft does not buckle under the task peak force."""
+    if _unrated(c):
+        return jnp.asarray(-jnp.inf)
+    return _over_rating(lim.peak_force, c.ratings.buckling, lim.peak_force > 0)
+
+
+def rating_life(c: Candidate, lim: Limits) -> Array:
+    """L_req/L10 − 1 with L10 [h] = (C_a/F_m)³ 1e6 / (revolutions per hour at the mean speed,
+    v_mean N/2π × 3600): the ballscrew outlives the required hours (ISO 3408-5 rating life)."""
+    if _unrated(c):
+        return jnp.asarray(-jnp.inf)
+    r = c.ratings
+    set_ = ((lim.life_h > 0) & (lim.life_mean_force > 0) & (lim.average_speed > 0)
+            & jnp.isfinite(r.dynamic_load))
+    fm = jnp.where(set_, lim.life_mean_force, 1.0)
+    rev_per_h = jnp.where(set_, lim.average_speed, 1.0) * r.reduction / (2 * jnp.pi) * 3600.0
+    life_h = (jnp.where(set_, r.dynamic_load, 1.0) / fm) ** 3 * 1e6 / rev_per_h
+    return jnp.where(set_, lim.life_h / life_h - 1.0, -jnp.inf)
+
+
 CONSTRAINTS: dict[str, Callable[[Candidate, Limits], Array]] = {
     "large_force_bandwidth": large_force_bandwidth,
     "stiction": stiction,
@@ -131,6 +244,13 @@ CONSTRAINTS: dict[str, Callable[[Candidate, Limits], Array]] = {
     "proportional_gain": proportional_gain,
     "derivative_gain": derivative_gain,
     "damping": damping,
+    "transmission_repeated_peak": transmission_repeated_peak,
+    "transmission_momentary_peak": transmission_momentary_peak,
+    "transmission_average_load": transmission_average_load,
+    "transmission_input_speed": transmission_input_speed,
+    "transmission_average_speed": transmission_average_speed,
+    "screw_buckling": screw_buckling,
+    "rating_life": rating_life,
 }
 """Every named constraint, in the order summaries list them."""
 
@@ -148,7 +268,9 @@ INTERVAL_BOUNDS = ("large_force_bandwidth", "spring_travel", "stiction", "impeda
 """k_s-dependent bounds: the first two are lower bounds, the last three upper bounds."""
 
 FIXED_CHECKS = ("peak_force", "no_load_speed", "continuous_force", "derivative_gain",
-                "damping")
+                "damping", "transmission_repeated_peak", "transmission_momentary_peak",
+                "transmission_average_load", "transmission_input_speed",
+                "transmission_average_speed", "screw_buckling", "rating_life")
 """Constraints that do not depend on k_s when gains come from (ω_c, ζ_c): all or nothing."""
 
 
@@ -197,7 +319,8 @@ def lfb_lower_bound(m_m: Scalar, b_m: Scalar, F_sat: Scalar, V_sat: Scalar,
 
 
 def ks_interval(plant_at: Plant, omega_c: Scalar, zeta_c: Scalar, continuous_force_N: Scalar,
-                req: model.Requirements, lim: Limits) -> KsInterval:
+                req: model.Requirements, lim: Limits,
+                ratings: Ratings | None = None) -> KsInterval:
     """Closed-form k_s interval for one (motor, transmission) at gains set by (ω_c, ζ_c).
 
     `plant_at` supplies m_m, b_m, F_sat, V_sat (its k_s is ignored). Bounds:
@@ -227,7 +350,8 @@ def ks_interval(plant_at: Plant, omega_c: Scalar, zeta_c: Scalar, continuous_for
     # k_s-independent checks (gains from targets): reuse the named margins at k_ref.
     metrics = model.metrics(ref, gains, req)
     cand = Candidate(plant=ref, gains=gains, metrics=metrics,
-                     continuous_force=jnp.asarray(continuous_force_N, dtype=jnp.result_type(m)))
+                     continuous_force=jnp.asarray(continuous_force_N, dtype=jnp.result_type(m)),
+                     ratings=ratings)
     fixed = jnp.stack([CONSTRAINTS[n](cand, lim) for n in FIXED_CHECKS])
     return KsInterval(lower=jnp.stack([k_lfb, k_travel]),
                       upper=jnp.stack([k_stiction, k_impedance, k_kp]), fixed=fixed)

@@ -5,16 +5,24 @@ driven by a motor force F_m and connected to the load through a spring k_s. Real
 map onto it through the transmission reduction N [rad/m] (ballscrew: N = 2π/lead; rotary
 gearbox: N = gear ratio, dimensionless, and the plant is then in rotary units):
 
-    m_m   = (J_rotor + J_transmission) · N² + m_nut + f_spring · m_spring     [kg]
-    b_m   = b_rotor · N² + b_transmission                                       [N s/m]
-    F_sat = η · τ_peak · N                                                      [N]
+    m_m   = e · (J_rotor + J_transmission) · N² + m_out + f_spring · m_spring   [kg]
+    b_m   = e · b_rotor · N² + b_transmission                                   [N s/m]
+    F_sat = η_F · τ_peak · N                                                    [N]
     F_cont= η · τ_cont · N                                                      [N]
     V_sat = ω_no-load / N                                                       [m/s]
 
-Efficiency η enters the force the motor can push through the screw (F_sat, F_cont) only; the
-reflected mass and friction are the kinetic-energy and dissipation equivalents and carry no η.
+Efficiency by direction (`lump(..., direction=)`): the rotor's torque balance τ − J θ̈ = τ_in
+with the output force F = η N τ_in (driving: power flows motor → load) gives
+F = η N τ − η J N² ẍ, so the driving plant has e = η and η_F = η; back-driven (power flows
+load → motor) τ_in = η′ F/N gives F = (J N² ẍ − N τ)/η′, so e = η_F = 1/η′. The default
+`kinetic` direction is the efficiency-free kinetic-energy equivalent e = 1 with η_F = η (the
+plant every sweep uses; docs/catalog.md states the error this makes in the LFB and impedance).
+A lossy transmission's dry friction grows with the force it carries: `transmission_friction_N`.
+
 f_spring = 1/3 is Rayleigh's effective-mass fraction for a spring with one end fixed (the load
-end, in the paper's fixed-load case); set it to 0 to lump the motor and nut alone.
+end, in the paper's fixed-load case); set it to 0 to lump the motor and nut alone. With a
+gearbox the plant's "mass" is a rotary inertia [kg m²]: the spring then needs its own rotary
+inertia (`Spring.rotary_inertia_kg_m2`), else lump refuses a nonzero f_spring · m_spring.
 """
 
 from __future__ import annotations
@@ -120,6 +128,7 @@ class Ballscrew:
 
     lead_m: travel per revolution [m/rev]; reduction N = 2π/lead [rad/m]
     efficiency: forward (driving) efficiency η in (0, 1]
+    backdrive_efficiency: back-driven efficiency η′ in (0, 1] (None: equal to η)
     inertia_kg_m2: screw shaft inertia about its axis [kg m²]
     nut_mass_kg: translating mass of the nut and what moves with it [kg]
     mass_kg: total screw assembly mass [kg]
@@ -133,10 +142,13 @@ class Ballscrew:
     nut_mass_kg: float
     mass_kg: float
     viscous_friction_N_s_per_m: float = 0.0
+    backdrive_efficiency: float | None = None
 
     def __post_init__(self) -> None:
         _check_positive("Ballscrew", "lead_m", self.lead_m)
         _check_efficiency("Ballscrew", "efficiency", self.efficiency)
+        if self.backdrive_efficiency is not None:
+            _check_efficiency("Ballscrew", "backdrive_efficiency", self.backdrive_efficiency)
         for f in ("inertia_kg_m2", "nut_mass_kg", "viscous_friction_N_s_per_m"):
             _check_non_negative("Ballscrew", f, getattr(self, f))
         _check_positive("Ballscrew", "mass_kg", self.mass_kg)
@@ -161,6 +173,7 @@ class Gearbox:
 
     ratio: input speed / output speed N [-]
     efficiency: forward efficiency η in (0, 1]
+    backdrive_efficiency: back-driven efficiency η′ in (0, 1] (None: equal to η)
     inertia_kg_m2: gearbox inertia seen at its input (motor) side [kg m²]
     mass_kg: gearbox mass [kg]
     output_inertia_kg_m2: inertia moving with the output stage [kg m²], default 0
@@ -173,10 +186,13 @@ class Gearbox:
     mass_kg: float
     output_inertia_kg_m2: float = 0.0
     viscous_friction_N_m_s_per_rad: float = 0.0
+    backdrive_efficiency: float | None = None
 
     def __post_init__(self) -> None:
         _check_positive("Gearbox", "ratio", self.ratio)
         _check_efficiency("Gearbox", "efficiency", self.efficiency)
+        if self.backdrive_efficiency is not None:
+            _check_efficiency("Gearbox", "backdrive_efficiency", self.backdrive_efficiency)
         for f in ("inertia_kg_m2", "output_inertia_kg_m2", "viscous_friction_N_m_s_per_rad"):
             _check_non_negative("Gearbox", f, getattr(self, f))
         _check_positive("Gearbox", "mass_kg", self.mass_kg)
@@ -204,16 +220,21 @@ class Spring:
     k_s_N_per_m: stiffness [N/m] (rotary: N m/rad)
     mass_kg: spring mass [kg]
     max_deflection_m: travel before the spring bottoms out [m] (rotary: rad)
+    rotary_inertia_kg_m2: inertia of a rotary spring about the joint axis [kg m²] (None: not
+    known; a gearbox plant then cannot take a share of the spring's mass)
     """
 
     k_s_N_per_m: float
     mass_kg: float
     max_deflection_m: float
+    rotary_inertia_kg_m2: float | None = None
 
     def __post_init__(self) -> None:
         _check_positive("Spring", "k_s_N_per_m", self.k_s_N_per_m)
         _check_non_negative("Spring", "mass_kg", self.mass_kg)
         _check_positive("Spring", "max_deflection_m", self.max_deflection_m)
+        if self.rotary_inertia_kg_m2 is not None:
+            _check_non_negative("Spring", "rotary_inertia_kg_m2", self.rotary_inertia_kg_m2)
 
 
 def _is_concrete(x) -> bool:
@@ -280,14 +301,53 @@ class Actuator:
         return self.motor.mass_kg + self.transmission.mass_kg + self.spring.mass_kg
 
 
+DIRECTIONS = ("kinetic", "driving", "backdriven")
+"""How `lump` applies efficiency (module docstring)."""
+
+
+def _spring_share(transmission: Transmission, spring: Spring, fraction: float) -> float:
+    """f_spring × the spring's mass [kg] (ballscrew) or rotary inertia [kg m²] (gearbox)."""
+    if isinstance(transmission, Ballscrew):
+        return fraction * spring.mass_kg
+    if spring.rotary_inertia_kg_m2 is not None:
+        return fraction * spring.rotary_inertia_kg_m2
+    if fraction > 0 and spring.mass_kg > 0:
+        raise ValueError(
+            "lump: a gearbox plant is rotary (m_m in kg m²) and the spring's mass "
+            f"({spring.mass_kg} kg) is not an inertia: give Spring.rotary_inertia_kg_m2 or set "
+            "spring_effective_mass_fraction = 0")
+    return 0.0
+
+
 def lump(motor: Motor, transmission: Transmission, spring: Spring,
-         spring_effective_mass_fraction: float = SPRING_EFFECTIVE_MASS_FRACTION) -> Plant:
-    """Map components onto the paper's plant through the reduction N (see module docstring)."""
+         spring_effective_mass_fraction: float = SPRING_EFFECTIVE_MASS_FRACTION,
+         direction: str = "kinetic") -> Plant:
+    """Map components onto the paper's plant through the reduction N (see module docstring).
+
+    direction: 'kinetic' (e = 1, F_sat = η τ N: the sweeps' plant), 'driving' (e = η_F = η)
+    or 'backdriven' (e = η_F = 1/η′).
+    """
+    if direction not in DIRECTIONS:
+        raise ValueError(f"lump: direction must be one of {', '.join(DIRECTIONS)}, "
+                         f"got {direction!r}")
     n = transmission.reduction
-    m_m = ((motor.rotor_inertia_kg_m2 + transmission.inertia_kg_m2) * n**2
-           + transmission.output_mass_kg + spring_effective_mass_fraction * spring.mass_kg)
-    b_m = motor.viscous_friction_N_m_s_per_rad * n**2 + transmission.output_viscous_friction
-    f_sat = transmission.efficiency * motor.peak_torque_N_m * n
+    eta = transmission.efficiency
+    eta_back = (transmission.backdrive_efficiency
+                if transmission.backdrive_efficiency is not None else eta)
+    scale, force_eff = {"kinetic": (1.0, eta), "driving": (eta, eta),
+                        "backdriven": (1.0 / eta_back, 1.0 / eta_back)}[direction]
+    m_m = (scale * (motor.rotor_inertia_kg_m2 + transmission.inertia_kg_m2) * n**2
+           + transmission.output_mass_kg
+           + _spring_share(transmission, spring, spring_effective_mass_fraction))
+    b_m = scale * motor.viscous_friction_N_m_s_per_rad * n**2 + transmission.output_viscous_friction
+    f_sat = force_eff * motor.peak_torque_N_m * n
     v_sat = motor.no_load_speed_rad_s / n
     return Plant(m_m=float(m_m), b_m=float(b_m), k_s=float(spring.k_s_N_per_m),
                  F_sat=float(f_sat), V_sat=float(v_sat))
+
+
+def transmission_friction_N(force_N: float, efficiency: float) -> float:
+    """(1 − η)|F| [N] (rotary: N m): the dry friction a transmission of efficiency η adds when
+    it carries F, the loss that makes F_out = η F_in (135 N at 1350 N for η = 0.9)."""
+    _check_efficiency("transmission_friction_N", "efficiency", efficiency)
+    return (1.0 - efficiency) * abs(force_N)

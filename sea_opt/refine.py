@@ -1235,10 +1235,11 @@ def design_rows(s: sweep.Setup, combo: np.ndarray, values: np.ndarray,
         k_s, g1, g2 = values[r]
         if ds.gain_mode == "targets":
             g1 = g1 / TWO_PI  # omega_c_hz
+        m_m, mass = space.combo_masses(c, k_s)
         rows.append([
             "", c.motor, c.transmission, ff(c.lead_mm) if not s.rotary else ff(c.reduction),
-            ff(k_s), ff(g1), ff(g2), ff(c.m_m), ff(c.b_m), ff(c.F_sat), ff(c.V_sat),
-            ff(c.F_cont), ff(c.mass), ff(mt[0] / TWO_PI), ff(mt[1] / TWO_PI),
+            ff(k_s), ff(g1), ff(g2), ff(m_m), ff(c.b_m), ff(c.F_sat), ff(c.V_sat),
+            ff(c.F_cont), ff(mass), ff(mt[0] / TWO_PI), ff(mt[1] / TWO_PI),
             *[ff(x) for x in mt[2:9]], ff(mt[9] / TWO_PI), ff(mt[10] / TWO_PI), ff(mt[11]),
             ff(mt[12]), ff(mt[13]), ff(mt[14]),
             *[ff(x) if np.isfinite(x) else ("-inf" if x < 0 else "") for x in g[r]],

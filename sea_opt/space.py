@@ -20,10 +20,16 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .constraints import RATING_FIELDS, Ratings
 from .hardware import Ballscrew, Gearbox, Motor, Spring, lump
 
-COMBO_FIELDS = ("m_m", "b_m", "F_sat", "V_sat", "F_cont", "mass")
-"""Per-combo arrays, SI: kg, N s/m, N, m/s, N, kg (rotary: kg m², N m s/rad, N m, rad/s)."""
+COMBO_FIELDS = ("m_m", "b_m", "F_sat", "V_sat", "F_cont", "mass", "reduction", "k_t",
+                "spring_mass_coeff", "spring_mass_fraction") + RATING_FIELDS
+"""Per-combo arrays, SI: kg, N s/m, N, m/s, N, kg (rotary: kg m², N m s/rad, N m, rad/s);
+reduction N; k_t the transmission's stiffness at the output [N/m] (inf: rigid);
+spring_mass_coeff c [kg N/m] of the spring-mass model m_spring = c/k_s (0: the spring's mass
+is the fixed part in `mass`); spring_mass_fraction: share of m_spring in m_m; then the
+transmission's ratings at the output (sea_opt.constraints.Ratings, inf: unrated)."""
 
 
 @dataclass(frozen=True)
@@ -41,6 +47,16 @@ class Combo:
     V_sat: float
     F_cont: float
     mass: float
+    k_t: float = math.inf
+    spring_mass_coeff: float = 0.0
+    spring_mass_fraction: float = 0.0
+    repeated_peak: float = math.inf
+    momentary_peak: float = math.inf
+    average_load: float = math.inf
+    max_speed: float = math.inf
+    average_speed: float = math.inf
+    buckling: float = math.inf
+    dynamic_load: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -103,15 +119,65 @@ def screw(lead_mm: float, efficiency: float, diameter_mm: float, length_mm: floa
 
 
 def make_combo(motor: Motor, transmission: Ballscrew | Gearbox, spring: Spring,
-               spring_fraction: float, lead_mm: float | None) -> Combo:
-    """Lump one pair with `hardware.lump` (k_s of `spring` is irrelevant to every field)."""
+               spring_fraction: float, lead_mm: float | None, *,
+               ratings: dict[str, float] | None = None, k_t: float = math.inf,
+               spring_mass_coeff: float = 0.0) -> Combo:
+    """Lump one pair with `hardware.lump` (k_s of `spring` is irrelevant to every field).
+
+    ratings: output-side `constraints.Ratings` fields (missing: inf); k_t: the transmission's
+    stiffness at the output [N/m or N m/rad]; spring_mass_coeff [kg N/m]: see COMBO_FIELDS.
+    """
     plant = lump(motor, transmission, spring, spring_fraction)
     n = transmission.reduction
+    extra = dict(ratings or {})
+    bad = [k for k in extra if k not in RATING_FIELDS]
+    if bad:
+        raise ValueError(f"make_combo: unknown rating(s) {bad}")
     return Combo(motor=motor.name, transmission=transmission.name, reduction=float(n),
                  lead_mm=lead_mm, m_m=plant.m_m, b_m=plant.b_m, F_sat=plant.F_sat,
                  V_sat=plant.V_sat,
                  F_cont=float(transmission.efficiency * motor.continuous_torque_N_m * n),
-                 mass=float(motor.mass_kg + transmission.mass_kg + spring.mass_kg))
+                 mass=float(motor.mass_kg + transmission.mass_kg + spring.mass_kg),
+                 k_t=float(k_t), spring_mass_coeff=float(spring_mass_coeff),
+                 spring_mass_fraction=float(spring_fraction if spring_mass_coeff else 0.0),
+                 **{k: float(v) for k, v in extra.items()})
+
+
+def spring_mass(p: dict, k_s):
+    """The k_s-dependent spring mass c/k_s [kg] of one candidate's combo scalars `p`."""
+    return p["spring_mass_coeff"] / k_s
+
+
+def ratings_of(p: dict) -> Ratings:
+    """The transmission ratings of one candidate's (or a batch's) combo scalars `p`."""
+    return Ratings(**{f: p[f] for f in RATING_FIELDS}, reduction=p["reduction"])
+
+
+def lumped_at(arrays: dict[str, np.ndarray], combo: np.ndarray,
+              k_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(m_m, k) of designs (pair indices, spring k_s) on the host: m_m with the spring-mass
+    model's share, k the series stiffness of spring and transmission (what the plant sees)."""
+    k_s = np.asarray(k_s, dtype=np.float64)
+    m_m = (arrays["m_m"][combo]
+           + arrays["spring_mass_fraction"][combo] * arrays["spring_mass_coeff"][combo] / k_s)
+    return m_m, k_s / (1.0 + k_s / arrays["k_t"][combo])
+
+
+def combo_masses(combo: Combo, k_s: float) -> tuple[float, float]:
+    """(m_m, actuator mass) [kg] of one pair at spring stiffness k_s, the spring-mass model's
+    share included (what the kernel uses; `Combo.m_m` and `Combo.mass` exclude it)."""
+    m_spring = combo.spring_mass_coeff / float(k_s)
+    return combo.m_m + combo.spring_mass_fraction * m_spring, combo.mass + m_spring
+
+
+def spring_from_series(k_series: np.ndarray, k_t: np.ndarray) -> np.ndarray:
+    """The spring stiffness k_s whose series with k_t is k_series: k/(1 − k/k_t); inf where
+    k ≥ k_t (no spring is stiff enough), k where k_t = inf (host side)."""
+    k = np.asarray(k_series, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = k / k_t
+        out = np.where(ratio < 1.0, k / (1.0 - ratio), np.inf)
+    return np.where(np.isnan(k), np.nan, out)
 
 
 def decode(index: jax.Array, shape: tuple[int, int, int, int]) -> tuple[jax.Array, ...]:

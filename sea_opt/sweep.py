@@ -29,13 +29,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import catalog, constraints, model, pareto, space
+from . import catalog, constraints, model, pareto, space, spring_mass, transmission
 from ._types import TWO_PI
 from .errors import ConfigError, UserError
 from .hardware import Gearbox, Plant, Spring, motor_envelope
 from .io import atomic_directory, format_float
 from .study import StudySummary, config_hash
 from .sweep_config import OBJECTIVES, resolve
+from .transmission import series_stiffness
 
 CONSTRAINT_NAMES = tuple(constraints.CONSTRAINTS)
 METRIC_NAMES = ("omega_n", "omega_c", "Omega", "B", "B_emf", "Gamma", "zeta_c", "K_p", "K_d",
@@ -110,6 +111,56 @@ def at_bus_voltage(m: catalog.CatalogMotor, bus_voltage_V: float) -> catalog.Cat
         f"no-load speed {bus_voltage_V!r} V / K_t (bus voltage; printed: {m.speed_basis})"))
 
 
+def _spring_mass_coefficient(sp: dict, r: dict, rotary: bool) -> float:
+    """C [kg N/m or kg N m/rad] of the spring-mass model m = C/k_s (sea_opt.spring_mass) from
+    the resolved [spring] and [requirements] sections; 0 for kind 'fixed'."""
+    if sp["kind"] == "fixed":
+        return 0.0
+    unit = "N_m" if rotary else "N"
+    force = sp[f"design_force_{unit}"]
+    if force is None:
+        peak = r["peak_torque_N_m"] if rotary else r["peak_force_N"]
+        force = peak if peak > 0 else (r["torque_required_N_m"] if rotary
+                                       else r["force_required_N"])
+    shear = sp["kind"] in spring_mass.SHEAR_KINDS
+    modulus = sp["modulus_GPa"] * 1e9 if sp["modulus_GPa"] is not None else (
+        spring_mass.MUSIC_WIRE.modulus_Pa if shear else None)
+    stress = sp["allowable_stress_MPa"] * 1e6 if sp["allowable_stress_MPa"] is not None else (
+        spring_mass.MUSIC_WIRE.allowable_stress_Pa if shear else None)
+    material = spring_mass.SpringMaterial(modulus_Pa=modulus, allowable_stress_Pa=stress,
+                                          density_kg_m3=sp["density_kg_m3"])
+    return spring_mass.mass_coefficient(sp["kind"], force, material)
+
+
+def _screws(t: dict, path: Path) -> list[tuple]:
+    """(Ballscrew, lead_mm, ratings, k_t) of the study's screws: the `leads_mm` list (solid
+    steel shaft of screw_diameter_mm, no ratings) or catalog `ballscrews` rows (their own
+    diameter, nut mass where printed, efficiencies, ratings and axial stiffness)."""
+    if t["leads_mm"] is not None:
+        leads = catalog.load_leads_mm() if t["leads_mm"] == "catalog" else t["leads_mm"]
+        return [(space.screw(lead, t["efficiency"], t["screw_diameter_mm"],
+                             t["screw_length_mm"], t["nut_mass_g"] * 1e-3,
+                             t["viscous_friction_N_s_per_m"]), float(lead), None, math.inf)
+                for lead in leads]
+    rows = catalog.load_ballscrews()
+    if t["ballscrews_csv"]:
+        rows.update(catalog.load_ballscrews(_paths(path, t["ballscrews_csv"])))
+    names = _select(t["ballscrews"], rows, "ballscrew", "transmission.ballscrews", path)
+    out = []
+    for name in names:
+        b = rows[name]
+        nut_g = b.nut_mass_g if b.nut_mass_g is not None else t["nut_mass_g"]
+        eff = b.efficiency_forward if b.efficiency_forward is not None else t["efficiency"]
+        screw = dataclasses.replace(
+            space.screw(b.lead_mm, eff, b.nominal_diameter_mm, t["screw_length_mm"],
+                        nut_g * 1e-3, t["viscous_friction_N_s_per_m"]),
+            name=name, backdrive_efficiency=b.efficiency_backdrive)
+        ratings, k_t = transmission.ballscrew_ratings(b, t["screw_length_mm"],
+                                                      t["screw_mounting"])
+        out.append((screw, b.lead_mm, ratings, k_t))
+    return out
+
+
 def _paths(cfg_path: Path, value: str) -> Path:
     p = Path(value)
     return p if p.is_absolute() else cfg_path.parent / p
@@ -147,6 +198,7 @@ def setup(config: dict, path: Path) -> Setup:
     if c["parts"]["peak_current_A"] is not None:
         motors = {n: cap_peak_current(motors[n], c["parts"]["peak_current_A"]) for n in chosen}
     sp, r, t = c["spring"], c["requirements"], c["transmission"]
+    spring_coeff = _spring_mass_coefficient(sp, r, rotary)
     combos = []
     if rotary:
         boxes = catalog.load_gearboxes()
@@ -165,7 +217,11 @@ def setup(config: dict, path: Path) -> Setup:
                 box = Gearbox(name=gname, ratio=gb.ratio, efficiency=eff,
                               inertia_kg_m2=gb.input_inertia_kg_m2, mass_kg=gb.mass_kg,
                               viscous_friction_N_m_s_per_rad=t["viscous_friction_N_m_s_per_rad"])
-                combos.append(space.make_combo(motors[mname].motor, box, spring, 0.0, None))
+                ratings, k_t = transmission.gearbox_ratings(gb.ratings, gb.ratio,
+                                                            r["torque_required_N_m"])
+                combos.append(space.make_combo(motors[mname].motor, box, spring, 0.0, None,
+                                               ratings=ratings, k_t=k_t,
+                                               spring_mass_coeff=spring_coeff))
         k_lo, k_hi = sp["k_s_min_N_m_per_rad"], sp["k_s_max_N_m_per_rad"]
         travel = math.radians(sp["max_deflection_deg"])
         req = model.Requirements(force_required=r["torque_required_N_m"],
@@ -178,18 +234,18 @@ def setup(config: dict, path: Path) -> Setup:
             stiction_error_max=r["stiction_error_max_N_m"],
             impedance_max=r["impedance_max_N_m_per_rad"], peak_force=r["peak_torque_N_m"],
             task_speed=r["task_speed_rad_per_s"], rms_force=r["rms_torque_N_m"], travel=travel,
-            zeta_min=r["zeta_c_min"], zeta_max=r["zeta_c_max"])
+            zeta_min=r["zeta_c_min"], zeta_max=r["zeta_c_max"],
+            average_speed=r["average_speed_rad_per_s"])
         resolution = math.radians(r["sensor_resolution_deg"])
     else:
-        leads = catalog.load_leads_mm() if t["leads_mm"] == "catalog" else t["leads_mm"]
         spring = Spring(k_s_N_per_m=1.0, mass_kg=sp["mass_g"] * 1e-3, max_deflection_m=1.0)
+        screws = _screws(t, path)
         for mname in chosen:
-            for lead in leads:
-                s = space.screw(lead, t["efficiency"], t["screw_diameter_mm"],
-                                t["screw_length_mm"], t["nut_mass_g"] * 1e-3,
-                                t["viscous_friction_N_s_per_m"])
-                combos.append(space.make_combo(motors[mname].motor, s, spring,
-                                               sp["effective_mass_fraction"], float(lead)))
+            for screw, lead, ratings, k_t in screws:
+                combos.append(space.make_combo(motors[mname].motor, screw, spring,
+                                               sp["effective_mass_fraction"], lead,
+                                               ratings=ratings, k_t=k_t,
+                                               spring_mass_coeff=spring_coeff))
         k_lo, k_hi = sp["k_s_min_N_per_m"], sp["k_s_max_N_per_m"]
         travel = sp["max_deflection_mm"] * 1e-3
         band = r["impedance_band_hz"] if r["impedance_band_hz"] is not None \
@@ -202,7 +258,10 @@ def setup(config: dict, path: Path) -> Setup:
             stiction_error_max=r["stiction_error_max_N"],
             impedance_max=r["impedance_max_N_per_m"], peak_force=r["peak_force_N"],
             task_speed=r["task_speed_m_per_s"], rms_force=r["rms_force_N"], travel=travel,
-            zeta_min=r["zeta_c_min"], zeta_max=r["zeta_c_max"])
+            zeta_min=r["zeta_c_min"], zeta_max=r["zeta_c_max"],
+            average_speed=r["average_speed_m_per_s"], life_h=r["life_h"],
+            life_mean_force=(r["life_mean_force_N"] if r["life_mean_force_N"] is not None
+                             else r["rms_force_N"]))
         resolution = r["sensor_resolution_mm"] * 1e-3
     g = c["gains"]
     if g["mode"] == "targets":
@@ -247,14 +306,17 @@ def candidate(index, arrays: dict, shape: tuple[int, int, int, int], targets: bo
     ic, ik, i1, i2 = space.decode(index, shape)
     p = space.gather(arrays, ic)
     k_s = arrays["k_s"][ik]
-    plant = Plant(m_m=p["m_m"], b_m=p["b_m"], k_s=k_s, F_sat=p["F_sat"], V_sat=p["V_sat"])
+    spring_mass = space.spring_mass(p, k_s)
+    plant = Plant(m_m=p["m_m"] + p["spring_mass_fraction"] * spring_mass, b_m=p["b_m"],
+                  k_s=series_stiffness(k_s, p["k_t"]), F_sat=p["F_sat"], V_sat=p["V_sat"])
     a, b = arrays["g1"][i1], arrays["g2"][i2]
     if targets:  # static Python flag (the study's gain mode), not a traced value
         gains = model.gains_for(plant, a, b)
     else:
         gains = model.Gains(K_p=a, K_d=b)
     m = model.metrics(plant, gains, req)
-    cand = constraints.Candidate(plant=plant, gains=gains, metrics=m, continuous_force=p["F_cont"])
+    cand = constraints.Candidate(plant=plant, gains=gains, metrics=m, continuous_force=p["F_cont"],
+                                 ratings=space.ratings_of(p), spring_k_s=k_s)
     g = constraints.margins(cand, lim)
     if controller is not None:  # static: the study's choice, not a traced value
         from .rollout import sampled_spectral_radius_one
@@ -268,7 +330,7 @@ def candidate(index, arrays: dict, shape: tuple[int, int, int, int], targets: bo
                          gains.K_p, gains.K_d, m.lfb, m.cl_bandwidth, m.cl_peak,
                          m.impedance_max, m.stiction_error, dyn])
     objectives = {
-        "actuator_mass": p["mass"], "large_force_bandwidth": m.lfb / TWO_PI,
+        "actuator_mass": p["mass"] + spring_mass, "large_force_bandwidth": m.lfb / TWO_PI,
         "impedance_max": m.impedance_max, "stiction_error": m.stiction_error,
         "closed_loop_bandwidth": m.cl_bandwidth / TWO_PI, "dynamic_range": dyn,
         "continuous_force": p["F_cont"],
@@ -615,15 +677,20 @@ def ks_intervals(s: Setup) -> IntervalTable | None:
     ic, i1, i2 = np.meshgrid(np.arange(nc), np.arange(n1), np.arange(n2), indexing="ij")
     ic, i1, i2 = ic.ravel(), i1.ravel(), i2.ravel()
 
-    def one(m_m, b_m, F_sat, V_sat, F_cont, wc, z):
+    def one(m_m, b_m, F_sat, V_sat, F_cont, ratings, wc, z):
         plant = Plant(m_m=m_m, b_m=b_m, k_s=m_m, F_sat=F_sat, V_sat=V_sat)
-        return constraints.ks_interval(plant, wc, z, F_cont, s.req, s.lim)
+        return constraints.ks_interval(plant, wc, z, F_cont, s.req, s.lim, ratings)
 
     f = jax.jit(jax.vmap(one))
     res = jax.device_get(f(*(jnp.asarray(a[k][ic]) for k in ("m_m", "b_m", "F_sat", "V_sat",
                                                                 "F_cont")),
+                           space.ratings_of({k: jnp.asarray(v[ic]) for k, v in a.items()}),
                            jnp.asarray(ds.g1[i1]), jnp.asarray(ds.g2[i2])))
-    lower, upper, fixed = np.asarray(res.lower), np.asarray(res.upper), np.asarray(res.fixed)
+    lower, upper, fixed = np.array(res.lower), np.array(res.upper), np.asarray(res.fixed)
+    # The bounds hold for the series stiffness of spring and transmission; the spring's own
+    # k_s is k/(1 - k/k_t) (inf where k >= k_t). Spring travel (column 1) bounds k_s itself.
+    lower[:, 0] = space.spring_from_series(lower[:, 0], a["k_t"][ic])
+    upper[:] = space.spring_from_series(upper, a["k_t"][ic][:, None])
     rows = []
     lo_names = constraints.INTERVAL_BOUNDS[:2]
     hi_names = constraints.INTERVAL_BOUNDS[2:]
@@ -774,9 +841,10 @@ def design_curves_at(s: Setup, combo: np.ndarray, values: np.ndarray,
         return gcl, z, lfb
 
     f = jax.vmap(one)
-    gcl, z, lfb = jax.device_get(f(jnp.asarray(a["m_m"][ic]), jnp.asarray(a["b_m"][ic]),
+    m_m, k_series = space.lumped_at(a, ic, values[:, 0])
+    gcl, z, lfb = jax.device_get(f(jnp.asarray(m_m), jnp.asarray(a["b_m"][ic]),
                                    jnp.asarray(a["F_sat"][ic]), jnp.asarray(a["V_sat"][ic]),
-                                   jnp.asarray(values[:, 0]), jnp.asarray(values[:, 1]),
+                                   jnp.asarray(k_series), jnp.asarray(values[:, 1]),
                                    jnp.asarray(values[:, 2])))
     return {"freq_hz": freq_hz, "gcl": np.asarray(gcl), "impedance": np.asarray(z),
             "lfb_force": np.asarray(lfb)}
@@ -863,11 +931,12 @@ def design_rows(s: Setup, index: np.ndarray, vr=None) -> tuple[list[str], list[l
         mt = metrics[r]
         g1 = s.config["gains"]["omega_c_hz"][i1[r]] if ds.gain_mode == "targets" \
             else ds.g1[i1[r]]
+        m_m, mass = space.combo_masses(combo, ds.k_s[ik[r]])
         rows.append([
             str(int(index[r])), combo.motor, combo.transmission,
             ff(combo.lead_mm) if not s.rotary else ff(combo.reduction), ff(ds.k_s[ik[r]]),
-            ff(g1), ff(ds.g2[i2[r]]), ff(combo.m_m), ff(combo.b_m), ff(combo.F_sat),
-            ff(combo.V_sat), ff(combo.F_cont), ff(combo.mass),
+            ff(g1), ff(ds.g2[i2[r]]), ff(m_m), ff(combo.b_m), ff(combo.F_sat),
+            ff(combo.V_sat), ff(combo.F_cont), ff(mass),
             ff(mt[0] / TWO_PI), ff(mt[1] / TWO_PI), *[ff(x) for x in mt[2:9]],
             ff(mt[9] / TWO_PI), ff(mt[10] / TWO_PI), ff(mt[11]), ff(mt[12]), ff(mt[13]),
             ff(mt[14]), *[ff(x) if np.isfinite(x) else ("-inf" if x < 0 else "") for x in g[r]],

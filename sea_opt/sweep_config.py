@@ -15,8 +15,35 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
+from .spring_mass import KINDS as SPRING_KINDS
+from .transmission import MOUNTINGS
 
 REQUIRED = object()
+
+
+def _opt(check):
+    return lambda x: x is None or check(x)
+
+
+def _spring_model_keys(force_unit: str, kinds_doc: str) -> dict:
+    """[spring] keys of the spring-mass model (sea_opt.spring_mass), linear or rotary."""
+    return {
+        "kind": Key((str,), "fixed", lambda x: x in SPRING_KINDS,
+                    f"one of {', '.join(SPRING_KINDS)}",
+                    f"spring-mass model: 'fixed' keeps mass_g alone; {kinds_doc} add the "
+                    "least active mass storing the design force (m = C/k_s)"),
+        f"design_force_{force_unit}": Key(NUM, None, _opt(_pos), "a positive number",
+                                          f"force the spring must carry [{force_unit}] "
+                                          "(default the requirements' peak, else the "
+                                          "large-force requirement)"),
+        "modulus_GPa": Key(NUM, None, _opt(_pos), "a positive number",
+                           "G (helical_compression, torsion_bar) or E (leaf, helical_torsion) "
+                           "[GPa]; default music wire G = 80.0 for the shear kinds"),
+        "allowable_stress_MPa": Key(NUM, None, _opt(_pos), "a positive number",
+                                    "allowable shear or bending stress [MPa]; default "
+                                    "787 (music wire, 0.45 S_ut at 5 mm) for the shear kinds"),
+        "density_kg_m3": Key(NUM, 7850.0, _pos, "a positive number", "spring material density"),
+    }
 
 
 @dataclass(frozen=True)
@@ -146,17 +173,29 @@ COMMON = {
 
 LINEAR = {
     "transmission": {
-        "leads_mm": Key((list, str), REQUIRED,
+        "leads_mm": Key((list, str), None,
                         lambda x: x == "catalog" or _pos_list(x),
-                        "'catalog' or a list of positive leads", "ballscrew leads [mm/rev]"),
+                        "'catalog' or a list of positive leads",
+                        "ballscrew leads [mm/rev] (give this or ballscrews)"),
+        "ballscrews": Key((str, list), None, _names, "'all' or a list of ballscrew names",
+                          "catalog ballscrews (sea_opt/catalog/ballscrews.csv): lead, minor "
+                          "diameter, load ratings, nut mass and efficiencies from the row "
+                          "(give this or leads_mm)"),
+        "ballscrews_csv": Key((str,), "", None, "a path",
+                              "extra ballscrews (catalog format), relative to the study file"),
+        "screw_mounting": Key((str,), "fixed-supported", lambda x: x in MOUNTINGS,
+                              f"one of {', '.join(MOUNTINGS)}",
+                              "end mounting (critical speed, buckling) of catalog ballscrews"),
         "efficiency": Key(NUM, 0.9, _eff, "a number in (0, 1]",
                           "forward efficiency (multiplies F_sat and F_cont only)"),
-        "screw_diameter_mm": Key(NUM, REQUIRED, _pos, "a positive number",
-                                 "screw shaft diameter [mm] (solid steel: inertia, mass)"),
+        "screw_diameter_mm": Key(NUM, None, _pos, "a positive number",
+                                 "screw shaft diameter [mm] (solid steel: inertia, mass); "
+                                 "required with leads_mm, catalog ballscrews use their own"),
         "screw_length_mm": Key(NUM, REQUIRED, _pos, "a positive number",
-                               "screw shaft length [mm]"),
+                               "screw shaft (unsupported) length [mm]"),
         "nut_mass_g": Key(NUM, REQUIRED, _nonneg, "a non-negative number",
-                          "translating nut mass [g]"),
+                          "translating nut mass [g] (catalog ballscrews: where the row "
+                          "prints none)"),
         "viscous_friction_N_s_per_m": Key(NUM, 0.0, _nonneg, "a non-negative number",
                                           "viscous friction at the nut, b_m [N s/m]"),
     },
@@ -170,6 +209,7 @@ LINEAR = {
                                        "a number in [0, 1]", "share of spring mass in m_m"),
         "max_deflection_mm": Key(NUM, math.inf, _pos_or_inf, "a positive number",
                                  "spring travel [mm] at the task peak force"),
+        **_spring_model_keys("N", "die or coil spring: helical_compression; or leaf"),
     },
     "outputs": {
         "reference_k_s_N_per_m": Key(NUM, None, _pos, "a positive number",
@@ -195,6 +235,14 @@ LINEAR = {
                                   "task speed [m/s] (vs no-load speed)"),
         "rms_force_N": Key(NUM, 0.0, _nonneg, "a non-negative number",
                            "task RMS force [N] (vs continuous force)"),
+        "average_speed_m_per_s": Key(NUM, 0.0, _nonneg, "a non-negative number",
+                                     "task mean speed [m/s] (vs the transmission's average "
+                                     "input speed; ballscrew life)"),
+        "life_h": Key(NUM, 0.0, _nonneg, "a non-negative number",
+                      "required ballscrew L10 rating life [h] at the mean speed (0: unchecked)"),
+        "life_mean_force_N": Key(NUM, None, _opt(_pos), "a positive number",
+                                 "mean axial load F_m of the life formula [N], the cube-mean "
+                                 "of the task's load (default rms_force_N)"),
         "zeta_c_min": Key(NUM, 0.0, _nonneg, "a non-negative number", "[-]"),
         "zeta_c_max": Key(NUM, math.inf, _pos_or_inf, "a positive number", "[-]"),
         "sensor_resolution_mm": Key(NUM, 0.0, _nonneg, "a non-negative number",
@@ -221,6 +269,7 @@ ROTARY = {
                       "spring mass [g] (actuator mass only; its inertia is neglected)"),
         "max_deflection_deg": Key(NUM, math.inf, _pos_or_inf, "a positive number",
                                   "spring travel [deg] at the task peak torque"),
+        **_spring_model_keys("N_m", "torsion_bar or helical_torsion"),
     },
     "outputs": {
         "reference_k_s_N_m_per_rad": Key(NUM, None, _pos, "a positive number",
@@ -241,6 +290,9 @@ ROTARY = {
         "peak_torque_N_m": Key(NUM, 0.0, _nonneg, "a non-negative number", "[N m]"),
         "task_speed_rad_per_s": Key(NUM, 0.0, _nonneg, "a non-negative number", "[rad/s]"),
         "rms_torque_N_m": Key(NUM, 0.0, _nonneg, "a non-negative number", "[N m]"),
+        "average_speed_rad_per_s": Key(NUM, 0.0, _nonneg, "a non-negative number",
+                                       "task mean speed [rad/s] (vs the gearbox's average "
+                                       "input speed)"),
         "zeta_c_min": Key(NUM, 0.0, _nonneg, "a non-negative number", "[-]"),
         "zeta_c_max": Key(NUM, math.inf, _pos_or_inf, "a positive number", "[-]"),
         "sensor_resolution_deg": Key(NUM, 0.0, _nonneg, "a non-negative number",
@@ -275,10 +327,6 @@ def _objective_list(x) -> bool:
 def _scenario_list(x) -> bool:
     return (isinstance(x, list) and len(x) > 0 and len(set(x)) == len(x)
             and all(v in VERIFY_SCENARIOS for v in x))
-
-
-def _opt(check):
-    return lambda x: x is None or check(x)
 
 
 def verify_keys(rotary: bool) -> dict[str, Key]:
@@ -458,6 +506,22 @@ def resolve(config: dict, path: Path) -> dict:
 def _cross_checks(c: dict, path: Path, actuator: str) -> None:
     sp = c["spring"]
     unit = "N_per_m" if actuator == "linear" else "N_m_per_rad"
+    if sp["kind"] not in ("fixed", "helical_compression", "torsion_bar") and (
+            sp["modulus_GPa"] is None or sp["allowable_stress_MPa"] is None):
+        raise ConfigError(f"{path}: spring.kind = {sp['kind']!r} needs spring.modulus_GPa and "
+                          "spring.allowable_stress_MPa (no default material for bending)")
+    if actuator == "linear":
+        t = c["transmission"]
+        if (t["leads_mm"] is None) == (t["ballscrews"] is None):
+            raise ConfigError(f"{path}: give exactly one of transmission.leads_mm and "
+                              "transmission.ballscrews")
+        if t["leads_mm"] is not None and t["screw_diameter_mm"] is None:
+            raise ConfigError(f"{path}: transmission.screw_diameter_mm is required with "
+                              "transmission.leads_mm")
+        r = c["requirements"]
+        if r["life_h"] > 0 and r["average_speed_m_per_s"] <= 0:
+            raise ConfigError(f"{path}: requirements.life_h needs "
+                              "requirements.average_speed_m_per_s > 0")
     if sp[f"k_s_min_{unit}"] > sp[f"k_s_max_{unit}"]:
         raise ConfigError(f"{path}: spring.k_s_min_{unit} exceeds spring.k_s_max_{unit}")
     g = c["gains"]

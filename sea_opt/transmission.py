@@ -114,3 +114,73 @@ def series_stiffness(k_spring, k_transmission):
     """1/(1/k_s + 1/k_t) = k_s/(1 + k_s/k_t): the spring and the transmission's compliance in
     series (same units; k_t = inf gives k_s exactly). Floats or (traced) arrays."""
     return k_spring / (1.0 + k_spring / k_transmission)
+
+
+# ---------------------------------------------------------------------------------------------
+# Catalog rows → output-side ratings (sea_opt.constraints.Ratings fields) and stiffness
+
+
+def _or_inf(x: float | None) -> float:
+    return math.inf if x is None else float(x)
+
+
+def gearbox_ratings(ratings: dict[str, float | None], ratio: float,
+                    reference_torque_N_m: float) -> tuple[dict[str, float], float]:
+    """(Ratings fields at the output, stiffness k_t [N m/rad]) of a catalog gearbox row.
+
+    `ratings`: the row's GEARBOX_RATING_COLUMNS (N m, rpm, N m/rad; None where blank).
+    The momentary peak falls back to the repeated peak, the average-load limit to the rated
+    torque; speeds are input speeds ÷ ratio [rad/s]; k_t is the secant stiffness at
+    `reference_torque_N_m` (inf when the row prints no stiffness).
+    """
+    rep = _or_inf(ratings.get("repeated_peak_torque_N_m"))
+    mom = ratings.get("momentary_peak_torque_N_m")
+    avg = ratings.get("average_torque_limit_N_m")
+    if avg is None:
+        avg = ratings.get("rated_torque_N_m")
+    out = {
+        "repeated_peak": rep, "momentary_peak": rep if mom is None else float(mom),
+        "average_load": _or_inf(avg),
+        "max_speed": _or_inf(ratings.get("max_input_speed_rpm")) * RPM / ratio,
+        "average_speed": _or_inf(ratings.get("average_input_speed_limit_rpm")) * RPM / ratio,
+    }
+    knees = [ratings.get(k) for k in ("stiffness_T1_N_m", "stiffness_T2_N_m",
+                                      "stiffness_K1_N_m_per_rad", "stiffness_K2_N_m_per_rad",
+                                      "stiffness_K3_N_m_per_rad")]
+    k_t = math.inf if any(v is None for v in knees) else harmonic_secant_stiffness(
+        reference_torque_N_m, *knees)
+    return out, k_t
+
+
+def ballscrew_ratings(row, unsupported_length_mm: float,
+                      mounting: str) -> tuple[dict[str, float], float]:
+    """(Ratings fields at the nut, axial stiffness k_t [N/m]) of a catalog ballscrew row
+    (sea_opt.catalog.CatalogBallscrew).
+
+    Peak loads against the static rating C_0a; the speed limit is the lowest of the
+    permissible critical speed (needs the minor diameter), the DN limit over the ball-circle
+    (else nominal) diameter and a printed maximum, as nut speed n lead/60 [m/s]; buckling and
+    shaft stiffness need the minor diameter (inf where the row prints none).
+    """
+    dk = row.thread_minor_diameter_mm
+    speeds = []
+    if dk is not None:
+        speeds.append(critical_speed_rpm(dk, unsupported_length_mm, mounting))
+    if row.DN_limit_mm_rpm is not None:
+        d = row.ball_circle_diameter_mm or row.nominal_diameter_mm
+        speeds.append(row.DN_limit_mm_rpm / d)
+    if row.max_speed_rpm is not None:
+        speeds.append(row.max_speed_rpm)
+    n_max = min(speeds) if speeds else math.inf
+    lead_m = row.lead_mm * 1e-3
+    out = {
+        "repeated_peak": float(row.static_load_rating_N),
+        "momentary_peak": float(row.static_load_rating_N),
+        "max_speed": n_max / 60.0 * lead_m,
+        "buckling": (buckling_load_N(dk, unsupported_length_mm, mounting)
+                     if dk is not None else math.inf),
+        "dynamic_load": float(row.dynamic_load_rating_N),
+    }
+    k_t = (screw_axial_stiffness_N_per_m(dk, unsupported_length_mm, row.rigidity_N_per_um)
+           if dk is not None else math.inf)
+    return out, k_t

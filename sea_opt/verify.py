@@ -316,7 +316,10 @@ def plant_columns(s, combo: np.ndarray, k_s: np.ndarray, g1: np.ndarray,
     N m/rad], the two gain values of the study's gain mode): the lumped plant, K_p, K_d,
     omega_n [rad/s] and B_emf, for grid and off-grid (refined) designs alike."""
     a = s.space.combo_arrays
-    cols = {"m_m": a["m_m"][combo], "b_m": a["b_m"][combo], "k_s": np.asarray(k_s, float),
+    # m_m with the spring-mass model's share; k_s the series stiffness of spring and
+    # transmission (sea_opt.space.lumped_at): the plant the closed forms saw.
+    m_m, k_series = space.lumped_at(a, np.asarray(combo), k_s)
+    cols = {"m_m": m_m, "b_m": a["b_m"][combo], "k_s": k_series,
             "F_sat": a["F_sat"][combo], "V_sat": a["V_sat"][combo]}
     p64 = Plant(**{k: jnp.asarray(v, jnp.float64) for k, v in cols.items()})
     gains, w_n, b_emf = jax.device_get(_gains_and_groups(

@@ -12,7 +12,8 @@ Formulas and their sources (the catalogue texts quoted in sea_opt/catalog/*.csv)
   [rpm], d_k the thread minor diameter [mm], l_s the unsupported length [mm], f_n = 1.0,
   0.692, 0.446, 0.147 for fixed-fixed, fixed-supported, supported-supported, fixed-free;
   permissible 0.8 n_k. THK's rule N1 = λ2 d_c/l_b² 1e7 (λ2 = 21.9/15.1/9.7/3.4, 0.8 included)
-  gives the same within 1.1 %.
+  gives the same within 1.1 % for the first three mountings; for fixed-free HIWIN's is 6.3 %
+  lower (the rule used errs safe).
 - Ballscrew DN limit (both catalogues): shaft (HIWIN) or ball-circle (THK) diameter × speed
   ≤ DN [mm rpm].
 - Buckling: Euler's column load P = π² E I / (K l)², I = π d_k⁴/64, effective-length factor

@@ -5,7 +5,8 @@ from __future__ import annotations
 import argparse
 import textwrap
 
-HELP = "list the component catalogs (motors, gearboxes, ballscrew leads) with their sources"
+HELP = ("list the component catalogs (motors, gearboxes, ballscrews, ballscrew leads) with "
+        "their sources and doubtful values")
 
 EPILOG = textwrap.dedent("""\
     example:
@@ -45,11 +46,27 @@ def run(args: argparse.Namespace) -> int:
         print(f"gearboxes ({len(boxes)}):")
         for name, g in boxes.items():
             eff = f"{g.efficiency:g}" if g.efficiency is not None else "not published"
+            rated = ", ".join(f"{k} {v:g}" for k, v in g.ratings.items() if v is not None)
+            flag = "  DOUBTFUL" if g.doubtful else ""
             print(f"  {name:30s} ratio {g.ratio:g}, input inertia "
                   f"{g.input_inertia_kg_m2 / catalog.G_CM2:g} g cm2, mass {g.mass_kg * 1e3:g} g, "
-                  f"efficiency {eff}")
+                  f"efficiency {eff}{flag}")
+            if rated:
+                print(f"      {rated}")
+            if g.doubtful:
+                print(f"      doubtful: {g.doubtful}")
             if args.sources:
                 print(f"      {g.source} <{g.source_url}>")
+        screws = catalog.load_ballscrews()
+        print(f"ballscrews ({len(screws)}):")
+        for name, b in screws.items():
+            flag = "  DOUBTFUL" if b.doubtful else ""
+            print(f"  {name:30s} lead {b.lead_mm:g} mm, d {b.nominal_diameter_mm:g} mm, "
+                  f"C_a {b.dynamic_load_rating_N:g} N, C_0a {b.static_load_rating_N:g} N{flag}")
+            if b.doubtful:
+                print(f"      doubtful: {b.doubtful}")
+            if args.sources:
+                print(f"      {b.source} <{b.source_url}>")
         leads = catalog.load_leads_mm()
         print("ballscrew leads [mm/rev]: " + ", ".join(f"{x:g}" for x in leads))
     return 0

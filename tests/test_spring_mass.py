@@ -104,7 +104,7 @@ def test_gearbox_refuses_spring_mass_without_rotary_inertia():
     gear = Gearbox("g", ratio=100.0, efficiency=0.8, inertia_kg_m2=7.9e-6, mass_kg=0.68)
     spring = Spring(k_s_N_per_m=300.0, mass_kg=0.3, max_deflection_m=0.2)
     with pytest.raises(ValueError, match="rotary_inertia_kg_m2"):
-        Actuator(MOTOR, gear, spring).plant
+        _ = Actuator(MOTOR, gear, spring).plant
     inertia = Spring(k_s_N_per_m=300.0, mass_kg=0.3, max_deflection_m=0.2,
                      rotary_inertia_kg_m2=3e-4)
     p = lump(MOTOR, gear, inertia)

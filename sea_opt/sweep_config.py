@@ -30,10 +30,12 @@ def _spring_model_keys(force_unit: str, kinds_doc: str) -> dict:
     return {
         "kind": Key((str,), "fixed", lambda x: x in SPRING_KINDS,
                     f"one of {', '.join(SPRING_KINDS)}",
-                    f"spring-mass model: 'fixed' keeps mass_g alone; {kinds_doc} add the "
-                    "least active mass storing the design force (m = C/k_s)"),
+                    f"spring-mass model (sea_opt.spring_mass): 'fixed' is mass_g alone; "
+                    f"{kinds_doc} add to mass_g the least active mass that stores the design "
+                    "force, m = C/k_s"),
         f"design_force_{force_unit}": Key(NUM, None, _opt(_pos), "a positive number",
-                                          f"force the spring must carry [{force_unit}] "
+                                          f"force the spring must carry "
+                                          f"[{force_unit.replace('_', ' ')}] "
                                           "(default the requirements' peak, else the "
                                           "large-force requirement)"),
         "modulus_GPa": Key(NUM, None, _opt(_pos), "a positive number",
@@ -42,7 +44,8 @@ def _spring_model_keys(force_unit: str, kinds_doc: str) -> dict:
         "allowable_stress_MPa": Key(NUM, None, _opt(_pos), "a positive number",
                                     "allowable shear or bending stress [MPa]; default "
                                     "787 (music wire, 0.45 S_ut at 5 mm) for the shear kinds"),
-        "density_kg_m3": Key(NUM, 7850.0, _pos, "a positive number", "spring material density"),
+        "density_kg_m3": Key(NUM, 7850.0, _pos, "a positive number",
+                             "spring material density [kg/m3] (steel)"),
     }
 
 
@@ -209,7 +212,7 @@ LINEAR = {
                                        "a number in [0, 1]", "share of spring mass in m_m"),
         "max_deflection_mm": Key(NUM, math.inf, _pos_or_inf, "a positive number",
                                  "spring travel [mm] at the task peak force"),
-        **_spring_model_keys("N", "die or coil spring: helical_compression; or leaf"),
+        **_spring_model_keys("N", "helical_compression (die or coil spring) and leaf"),
     },
     "outputs": {
         "reference_k_s_N_per_m": Key(NUM, None, _pos, "a positive number",
@@ -269,7 +272,7 @@ ROTARY = {
                       "spring mass [g] (actuator mass only; its inertia is neglected)"),
         "max_deflection_deg": Key(NUM, math.inf, _pos_or_inf, "a positive number",
                                   "spring travel [deg] at the task peak torque"),
-        **_spring_model_keys("N_m", "torsion_bar or helical_torsion"),
+        **_spring_model_keys("N_m", "torsion_bar and helical_torsion"),
     },
     "outputs": {
         "reference_k_s_N_m_per_rad": Key(NUM, None, _pos, "a positive number",

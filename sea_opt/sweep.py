@@ -64,6 +64,8 @@ class Setup:
     stability constraint is then applied), else None."""
     verify: object = None
     """sea_opt.verify.VerifySettings when [verify] is on (the time-domain stage), else None."""
+    doubtful: dict | None = None
+    """Swept part name → the catalog's doubtful-value note (summary.json doubtful_parts)."""
 
     @property
     def constraint_names(self) -> tuple[str, ...]:
@@ -133,14 +135,14 @@ def _spring_mass_coefficient(sp: dict, r: dict, rotary: bool) -> float:
 
 
 def _screws(t: dict, path: Path) -> list[tuple]:
-    """(Ballscrew, lead_mm, ratings, k_t) of the study's screws: the `leads_mm` list (solid
-    steel shaft of screw_diameter_mm, no ratings) or catalog `ballscrews` rows (their own
-    diameter, nut mass where printed, efficiencies, ratings and axial stiffness)."""
+    """(Ballscrew, lead_mm, ratings, k_t, doubtful note) of the study's screws: the `leads_mm`
+    list (solid steel shaft of screw_diameter_mm, no ratings) or catalog `ballscrews` rows
+    (their own diameter, nut mass where printed, efficiencies, ratings, axial stiffness)."""
     if t["leads_mm"] is not None:
         leads = catalog.load_leads_mm() if t["leads_mm"] == "catalog" else t["leads_mm"]
         return [(space.screw(lead, t["efficiency"], t["screw_diameter_mm"],
                              t["screw_length_mm"], t["nut_mass_g"] * 1e-3,
-                             t["viscous_friction_N_s_per_m"]), float(lead), None, math.inf)
+                             t["viscous_friction_N_s_per_m"]), float(lead), None, math.inf, "")
                 for lead in leads]
     rows = catalog.load_ballscrews()
     if t["ballscrews_csv"]:
@@ -157,7 +159,7 @@ def _screws(t: dict, path: Path) -> list[tuple]:
             name=name, backdrive_efficiency=b.efficiency_backdrive)
         ratings, k_t = transmission.ballscrew_ratings(b, t["screw_length_mm"],
                                                       t["screw_mounting"])
-        out.append((screw, b.lead_mm, ratings, k_t))
+        out.append((screw, b.lead_mm, ratings, k_t, b.doubtful))
     return out
 
 
@@ -200,6 +202,7 @@ def setup(config: dict, path: Path) -> Setup:
     sp, r, t = c["spring"], c["requirements"], c["transmission"]
     spring_coeff = _spring_mass_coefficient(sp, r, rotary)
     combos = []
+    doubtful: dict[str, str] = {}
     if rotary:
         boxes = catalog.load_gearboxes()
         if t["gearboxes_csv"]:
@@ -219,6 +222,8 @@ def setup(config: dict, path: Path) -> Setup:
                               viscous_friction_N_m_s_per_rad=t["viscous_friction_N_m_s_per_rad"])
                 ratings, k_t = transmission.gearbox_ratings(gb.ratings, gb.ratio,
                                                             r["torque_required_N_m"])
+                if gb.doubtful:
+                    doubtful[gname] = gb.doubtful
                 combos.append(space.make_combo(motors[mname].motor, box, spring, 0.0, None,
                                                ratings=ratings, k_t=k_t,
                                                spring_mass_coeff=spring_coeff))
@@ -240,8 +245,9 @@ def setup(config: dict, path: Path) -> Setup:
     else:
         spring = Spring(k_s_N_per_m=1.0, mass_kg=sp["mass_g"] * 1e-3, max_deflection_m=1.0)
         screws = _screws(t, path)
+        doubtful.update({sc[0].name: sc[4] for sc in screws if sc[4]})
         for mname in chosen:
-            for screw, lead, ratings, k_t in screws:
+            for screw, lead, ratings, k_t, _ in screws:
                 combos.append(space.make_combo(motors[mname].motor, screw, spring,
                                                sp["effective_mass_fraction"], lead,
                                                ratings=ratings, k_t=k_t,
@@ -287,9 +293,11 @@ def setup(config: dict, path: Path) -> Setup:
     from . import verify
 
     vs = verify.settings(c, path, rotary, req, lim)
+    doubtful.update({n: motors[n].doubtful for n in chosen if motors[n].doubtful})
     return Setup(config=c, path=path, space=ds, req=req, lim=lim, sensor_resolution=resolution,
                  objectives=tuple(c["objectives"]["names"]), rotary=rotary,
-                 motors={n: motors[n] for n in chosen}, controller=controller, verify=vs)
+                 motors={n: motors[n] for n in chosen}, controller=controller, verify=vs,
+                 doubtful=doubtful)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1132,7 +1140,8 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                            "rows)")},
             "hypervolume": hv, "hypervolume_std_error": hv_err,
             "hypervolume_method": hv_method,
-            "chosen": _chosen_entries(s, chosen, header, vr, refined),
+            "chosen": _flag_doubtful(s, _chosen_entries(s, chosen, header, vr, refined)),
+            "doubtful_parts": s.doubtful or {},
             "ks_intervals": _interval_summary(intervals),
             "plots": plots,
             "refinement": refined.summary_for(grid_ideal, grid_nadir, s.config["study"]["seed"])
@@ -1160,6 +1169,9 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             f"{k} {v}" for k, v in res.violations.items() if v),
         f"results and plots in {out_dir}/",
     ]
+    if s.doubtful:
+        lines.insert(-1, f"doubtful datasheet values in {len(s.doubtful)} swept part(s) "
+                         "(summary.json doubtful_parts; chosen designs flag theirs)")
     if res.resumed_from:
         lines.insert(1, f"resumed from {ck.path} at candidate {res.resumed_from}")
     if verify_summary is not None:
@@ -1189,6 +1201,15 @@ class _Shown:
     values: np.ndarray
     key: int
     check: tuple[str, list[str]]
+
+
+def _flag_doubtful(s: Setup, entries: list[dict]) -> list[dict]:
+    """Each chosen design's `doubtful`: its motor's and transmission's catalog doubts."""
+    notes = s.doubtful or {}
+    for e in entries:
+        parts = (e["row"]["motor"], e["row"]["transmission"])
+        e["doubtful"] = {p: notes[p] for p in parts if p in notes}
+    return entries
 
 
 def _chosen_entries(s: Setup, chosen: ChosenDesigns, header: list[str], vr,

@@ -259,3 +259,21 @@ def test_motor_record_unchanged_by_envelope():
     m = Motor("m", 1e-5, 0.05, 0.5, 0.25, 800.0, 0.4)
     with pytest.raises(ValueError, match="bus_voltage_V"):
         motor_envelope(m, 0.0)
+
+
+def test_doubtful_parts_stay_flagged_in_results(tmp_path, capsys):
+    # A study sweeping a motor whose inertia the datasheet table flags keeps the flag in
+    # summary.json (doubtful_parts, and on each chosen design that uses it) and says so.
+    import json
+
+    p = tmp_path / "study.toml"
+    p.write_text(BASE.replace('motors = ["kollmorgen-tbm-6025-a"]',
+                              'motors = ["allied-mf0255075-48v", "kollmorgen-tbm-6025-a"]'))
+    out = tmp_path / "out"
+    assert main(["run", str(p), "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert list(summary["doubtful_parts"]) == ["allied-mf0255075-48v"]
+    assert "rotor inertia" in summary["doubtful_parts"]["allied-mf0255075-48v"]
+    for e in summary["chosen"]:
+        assert bool(e["doubtful"]) == (e["row"]["motor"] == "allied-mf0255075-48v")
+    assert "doubtful datasheet values in 1 swept part" in capsys.readouterr().out

@@ -133,3 +133,27 @@ def test_efficiency_by_direction_keeps_the_free_acceleration():
     assert transmission_friction_N(1350.0, 0.9) == pytest.approx(135.0, rel=1e-12)
     with pytest.raises(ValueError, match="direction"):
         lump(MOTOR, screw, spring, direction="forward")
+
+
+@pytest.mark.parametrize("eta_back", [0.85, 0.8, 0.75])
+def test_kinetic_plant_understates_the_backdriven_impedance(eta_back):
+    # docs/catalog.md's stated error: the Table I motor on 2 mm/rev (J N^2 = 128 kg, 0.1 kg nut,
+    # b 635 N s/m) at 315 kN/m with gains for omega_c = 35 Hz, zeta_c = 0.7. Back-driven the
+    # load sees J N^2/eta'; |Z| over 0-8 Hz is inertia-dominated, so it grows by about 1/eta'
+    # (within 2 %: the b and k terms add a little), i.e. the kinetic plant under-states it.
+    import jax
+
+    from sea_opt import model
+    from sea_opt.hardware import Plant
+
+    with jax.enable_x64(True):
+        n = 2 * math.pi / 0.002
+        req = model.Requirements(force_required=750.0, stiction_force=40.0,
+                                 impedance_band=2 * math.pi * 8)
+        kin = Plant(m_m=128.1, b_m=635.0, k_s=315e3, F_sat=0.9 * 0.4775 * n, V_sat=0.25)
+        gains = model.gains_for(kin, 2 * math.pi * 35, 0.7)
+        back = Plant(m_m=128.0 / eta_back + 0.1, b_m=635.0, k_s=315e3,
+                     F_sat=0.4775 * n / eta_back, V_sat=0.25)
+        ratio = float(model.metrics(back, gains, req).impedance_max
+                      / model.metrics(kin, gains, req).impedance_max)
+    assert 1 / eta_back < ratio < 1.02 / eta_back

@@ -199,3 +199,24 @@ def test_allied_rows_pass_the_emf_balance_tightly():
         r = m.motor
         ratio = r.torque_constant_N_m_per_A * r.no_load_speed_rad_s / m.nominal_voltage_V
         assert 0.9 < ratio < 1.0, (m.name, ratio)
+
+
+def test_maxon_thermal_data_from_the_stored_pages():
+    # The stored maxon pages print Rth winding-housing, Rth housing-ambient, the winding's
+    # thermal time constant and the max. winding temperature. 597974: 0.848 + 0.867 K/W,
+    # 26.6 s, +125 C; 580047: 3.62 + 1.95 K/W, 66.9 s, +125 C. The row's thermal resistance is
+    # the sum (a transcription slip in either part fails), and 23 rows carry the time constant.
+    motors = catalog.load_motors()
+    for name, (rth_wh, rth_ha, tau_s, t_max) in {
+            "maxon-ec-90-flat-597974-30v": (0.848, 0.867, 26.6, 125),
+            "maxon-ec-90-flat-580047-60v": (3.62, 1.95, 66.9, 125)}.items():
+        m = motors[name]
+        assert m.thermal_resistance_K_per_W == pytest.approx(rth_wh + rth_ha, rel=1e-9)
+        assert m.winding_thermal_time_constant_s == tau_s
+        assert m.max_winding_temperature_C == t_max
+    given = [m for m in motors.values() if m.winding_thermal_time_constant_s is not None]
+    assert len(given) == 23
+    for m in given:
+        # maxon prints 1.98-66.9 s for these windings and 125 or 155 C as the limit.
+        assert 1 < m.winding_thermal_time_constant_s < 100, m.name
+        assert m.max_winding_temperature_C in (125, 155), m.name

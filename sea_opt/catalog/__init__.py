@@ -47,8 +47,10 @@ MOTOR_COLUMNS = ("name", "manufacturer", "part_number", "construction", "nominal
 _MOTOR_REQUIRED = ("nominal_voltage_V", "rotor_inertia_g_cm2", "torque_constant_mN_m_per_A",
                    "continuous_torque_mN_m", "peak_torque_mN_m", "no_load_speed_rpm", "mass_g")
 _MOTOR_OPTIONAL = ("terminal_resistance_ohm",
-                   "thermal_resistance_K_per_W", "winding_thermal_time_constant_s")
-MOTOR_OPTIONAL_COLUMNS = ("winding_thermal_time_constant_s", "doubtful")
+                   "thermal_resistance_K_per_W", "winding_thermal_time_constant_s",
+                   "max_winding_temperature_C")
+MOTOR_OPTIONAL_COLUMNS = ("winding_thermal_time_constant_s", "max_winding_temperature_C",
+                          "doubtful")
 """Columns a motors CSV may omit (read as blank): older user files stay valid."""
 
 GEARBOX_COLUMNS = ("name", "manufacturer", "part_number", "ratio", "input_inertia_g_cm2",
@@ -100,6 +102,8 @@ class CatalogMotor:
     origin: str
     """The file the row came from."""
     winding_thermal_time_constant_s: float | None = None
+    max_winding_temperature_C: float | None = None
+    """Printed maximum winding temperature [°C] (None where not printed)."""
     doubtful: str = ""
 
     @property
@@ -235,6 +239,7 @@ def load_motors(path: str | os.PathLike | None = None) -> dict[str, CatalogMotor
             terminal_resistance_ohm=o["terminal_resistance_ohm"],
             thermal_resistance_K_per_W=o["thermal_resistance_K_per_W"],
             winding_thermal_time_constant_s=o["winding_thermal_time_constant_s"],
+            max_winding_temperature_C=o["max_winding_temperature_C"],
             doubtful=row["doubtful"].strip(),
             peak_torque_basis=row["peak_torque_basis"].strip(),
             speed_basis=row["speed_basis"].strip(), source=row["source"].strip(),

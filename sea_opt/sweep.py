@@ -1204,11 +1204,14 @@ class _Shown:
 
 
 def _flag_doubtful(s: Setup, entries: list[dict]) -> list[dict]:
-    """Each chosen design's `doubtful`: its motor's and transmission's catalog doubts."""
+    """A chosen design whose motor or transmission carries a catalog doubt gets `doubtful`
+    (part name → note); designs built from undoubted parts have no such key."""
     notes = s.doubtful or {}
     for e in entries:
         parts = (e["row"]["motor"], e["row"]["transmission"])
-        e["doubtful"] = {p: notes[p] for p in parts if p in notes}
+        doubts = {p: notes[p] for p in parts if p in notes}
+        if doubts:
+            e["doubtful"] = doubts
     return entries
 
 

@@ -275,5 +275,5 @@ def test_doubtful_parts_stay_flagged_in_results(tmp_path, capsys):
     assert list(summary["doubtful_parts"]) == ["allied-mf0255075-48v"]
     assert "rotor inertia" in summary["doubtful_parts"]["allied-mf0255075-48v"]
     for e in summary["chosen"]:
-        assert bool(e["doubtful"]) == (e["row"]["motor"] == "allied-mf0255075-48v")
+        assert ("doubtful" in e) == (e["row"]["motor"] == "allied-mf0255075-48v")
     assert "doubtful datasheet values in 1 swept part" in capsys.readouterr().out

@@ -224,9 +224,9 @@ def setup(config: dict, path: Path) -> Setup:
                                                             r["torque_required_N_m"])
                 if gb.doubtful:
                     doubtful[gname] = gb.doubtful
-                combos.append(space.make_combo(motors[mname].motor, box, spring, 0.0, None,
-                                               ratings=ratings, k_t=k_t,
-                                               spring_mass_coeff=spring_coeff))
+                combos.append(_combo(path, c, motors[mname], box, spring, 0.0, None,
+                                     ratings=ratings, k_t=k_t,
+                                     spring_mass_coeff=spring_coeff))
         k_lo, k_hi = sp["k_s_min_N_m_per_rad"], sp["k_s_max_N_m_per_rad"]
         travel = math.radians(sp["max_deflection_deg"])
         req = model.Requirements(force_required=r["torque_required_N_m"],
@@ -248,10 +248,10 @@ def setup(config: dict, path: Path) -> Setup:
         doubtful.update({sc[0].name: sc[4] for sc in screws if sc[4]})
         for mname in chosen:
             for screw, lead, ratings, k_t, _ in screws:
-                combos.append(space.make_combo(motors[mname].motor, screw, spring,
-                                               sp["effective_mass_fraction"], lead,
-                                               ratings=ratings, k_t=k_t,
-                                               spring_mass_coeff=spring_coeff))
+                combos.append(_combo(path, c, motors[mname], screw, spring,
+                                     sp["effective_mass_fraction"], lead,
+                                     ratings=ratings, k_t=k_t,
+                                     spring_mass_coeff=spring_coeff))
         k_lo, k_hi = sp["k_s_min_N_per_m"], sp["k_s_max_N_per_m"]
         travel = sp["max_deflection_mm"] * 1e-3
         band = r["impedance_band_hz"] if r["impedance_band_hz"] is not None \
@@ -276,6 +276,10 @@ def setup(config: dict, path: Path) -> Setup:
     else:
         g1 = np.array(g["K_p"], dtype=np.float64)
         g2 = np.array(g["K_d_s"], dtype=np.float64)
+    try:
+        _check_axis_sizes(c, len(combos), g1.size * g2.size)
+    except UserError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
     ds = space.DesignSpace(combos=tuple(combos), k_s=space.log_grid(k_lo, k_hi, sp["k_s_count"]),
                            gain_mode=g["mode"], g1=g1, g2=g2)
     controller = None
@@ -293,11 +297,103 @@ def setup(config: dict, path: Path) -> Setup:
     from . import verify
 
     vs = verify.settings(c, path, rotary, req, lim)
+    _check_stage_sizes(c, path, controller, vs)
     doubtful.update({n: motors[n].doubtful for n in chosen if motors[n].doubtful})
     return Setup(config=c, path=path, space=ds, req=req, lim=lim, sensor_resolution=resolution,
                  objectives=tuple(c["objectives"]["names"]), rotary=rotary,
                  motors={n: motors[n] for n in chosen}, controller=controller, verify=vs,
                  doubtful=doubtful)
+
+
+def _combo(path: Path, c: dict, motor: catalog.CatalogMotor, transmission, spring: Spring,
+           fraction: float, lead_mm: float | None, **extra) -> space.Combo:
+    """space.make_combo (`extra`: its ratings, k_t, spring_mass_coeff), with a figure that
+    overflows the lumped plant (a catalog cell of 1e308) reported as the motor's row, not a
+    traceback. Ratings and k_t may be inf (unrated, rigid)."""
+    where = c["parts"]["motors_csv"] or "the shipped catalog"
+    head = f"{path}: motor {motor.motor.name!r} ({where}) with {transmission.name}"
+    try:
+        combo = space.make_combo(motor.motor, transmission, spring, fraction, lead_mm,
+                                 **extra)
+    except (ValueError, OverflowError) as exc:
+        raise ConfigError(f"{head}: the lumped plant is out of range ({exc}); check that "
+                          "row's figures") from None
+    big = float(np.finfo(np.float32).max)
+    for name in space.COMBO_FIELDS:
+        value = getattr(combo, name)
+        if name in space.UNBOUNDED_FIELDS and value == math.inf:
+            continue
+        if not abs(value) < big:
+            raise ConfigError(f"{head}: lumped {name} = {value:.3g} is outside the float32 "
+                              f"range (the time-domain stage runs in float32); check that "
+                              "row's figures")
+    return combo
+
+
+def _check_axis_sizes(c: dict, n_combos: int, n_gains: int) -> None:
+    """Refuse a design space whose axes cannot be held (the candidates themselves stream:
+    memory is set by outputs.chunk_size, not by their count)."""
+    from . import jobsize
+
+    n_k = c["spring"]["k_s_count"]
+    # The k_s axis lives on the host and the device, and np.geomspace makes two temporaries.
+    jobsize.check_memory(f"spring.k_s_count = {n_k}", 4.0 * 8.0 * n_k,
+                         f"the k_s axis of {n_k} float64 values, on the host and the device")
+    n = n_combos * n_k * n_gains
+    if n >= 2**62:
+        raise UserError(f"spring.k_s_count = {n_k}: {n_combos} pairs x {n_k} x {n_gains} "
+                          f"gain points = {n:.3g} candidates; at most 2^62 can be indexed")
+    jobsize.check_memory(f"outputs.chunk_size = {c['outputs']['chunk_size']}",
+                         2000.0 * min(c["outputs"]["chunk_size"], n),
+                         "about 2 kB of metrics, margins and objectives per candidate in a chunk")
+
+
+def _check_stage_sizes(c: dict, path: Path, controller, vs) -> None:
+    """Refuse sampled-loop and time-domain settings whose programs cannot fit in memory."""
+    from . import jobsize
+
+    try:
+        if controller is not None:
+            jobsize.check_delay("controller.delay_samples", controller.delay_samples,
+                                c["outputs"]["chunk_size"])
+        if vs is not None:
+            jobsize.check_substeps("verify.substeps", vs.controller.substeps)
+            jobsize.check_delay("verify.delay_samples", vs.controller.delay_samples,
+                                vs.chunk_size)
+            nyquist = vs.controller.sample_rate_hz / 2.0
+            for name, key, f in (("sine", "verify.sine_frequency_hz", vs.sine.frequency_hz),
+                                 ("impedance", "verify.impedance_frequency_hz",
+                                  vs.impedance.frequency_hz)):
+                if name in vs.scenarios and f >= nyquist:
+                    raise UserError(f"{key} = {f:g}: at or above the Nyquist frequency "
+                                    f"{nyquist:g} Hz of the {vs.controller.sample_rate_hz:g} Hz "
+                                    "controller; the sampled loop would see an alias; lower "
+                                    "it or raise verify.sample_rate_hz")
+    except UserError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def time_estimate_s(s: Setup) -> tuple[float, str]:
+    """Rough wall time of the sweep and the time-domain stage [s], and how it was reckoned."""
+    from . import jobsize
+
+    n = s.space.size
+    sweep_s = n / jobsize.CLOSED_FORM_PER_S
+    parts = [f"{n:,} candidates"]
+    if s.controller is not None:
+        sweep_s += jobsize.eigen_seconds(s.controller.delay_samples, n)
+        parts.append(f"a {4 + s.controller.delay_samples}-state eigenproblem each")
+    vs = s.verify
+    if vs is not None:
+        designs = min(n, vs.max_candidates)
+        scenarios = {"step": vs.step, "sine": vs.sine, "impedance": vs.impedance,
+                     "stiction": vs.stiction}
+        steps = sum(vs.controller.steps(scenarios[name].horizon_s) for name in vs.scenarios)
+        sweep_s += designs * steps * vs.controller.substeps / jobsize.ROLLOUT_SUBSTEPS_PER_S
+        sweep_s += jobsize.eigen_seconds(vs.controller.delay_samples, designs)
+        parts.append(f"up to {designs:,} designs x {steps:,} control steps x "
+                     f"{vs.controller.substeps} sub-steps in the time domain")
+    return sweep_s, ", ".join(parts)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -364,6 +460,26 @@ def _batched_kernel(shape, targets: bool, objective_names: tuple[str, ...], cont
 # The sweep
 
 
+@dataclass(frozen=True)
+class PairCounts:
+    """Per (motor, transmission) pair (rows in DesignSpace.combos order): valid candidates,
+    feasible ones, and the valid ones violating each constraint (columns: constraint names)."""
+
+    valid: np.ndarray
+    feasible: np.ndarray
+    violations: np.ndarray
+
+
+def _count_pairs(st: _State, combo: np.ndarray, valid: np.ndarray, feas: np.ndarray,
+                 viol: np.ndarray) -> None:
+    """Add one chunk's per-pair counts to the running state (combo: pair of each row)."""
+    n_pairs = st.pair_valid.size
+    st.pair_valid += np.bincount(combo[valid], minlength=n_pairs)
+    st.pair_feasible += np.bincount(combo[feas], minlength=n_pairs)
+    for j in range(viol.shape[1]):
+        st.pair_violations[:, j] += np.bincount(combo[viol[:, j]], minlength=n_pairs)
+
+
 @dataclass
 class SweepResult:
     n: int
@@ -371,6 +487,7 @@ class SweepResult:
     n_feasible: int
     violations: dict[str, int]
     sole_violations: dict[str, int]
+    pair_counts: PairCounts
     front_index: np.ndarray
     front_f: np.ndarray
     sample_index: np.ndarray
@@ -456,11 +573,17 @@ def _trim_heap() -> None:
 class _State:
     """The running state of a sweep: everything a checkpoint holds and a resume restores."""
 
-    def __init__(self, n_constraints: int, n_objectives: int, collect: bool) -> None:
+    def __init__(self, n_constraints: int, n_objectives: int, collect: bool,
+                 n_pairs: int = 1) -> None:
         self.start = 0
         self.n_valid = self.n_feasible = 0
         self.violations = np.zeros(n_constraints, dtype=np.int64)
         self.sole = np.zeros(n_constraints, dtype=np.int64)
+        # Per (motor, transmission) pair: valid candidates, feasible ones, and the valid ones
+        # violating each constraint (to say which constraints emptied a pair).
+        self.pair_valid = np.zeros(n_pairs, dtype=np.int64)
+        self.pair_feasible = np.zeros(n_pairs, dtype=np.int64)
+        self.pair_violations = np.zeros((n_pairs, n_constraints), dtype=np.int64)
         self.front_i = np.empty(0, dtype=np.int64)
         self.front_f = np.empty((0, n_objectives))
         self.buf_i: list[np.ndarray] = []
@@ -480,6 +603,8 @@ class _State:
                 "evaluate_s": self.t_eval, "pareto_s": self.t_front}
         arrays = {
             "violations": self.violations, "sole_violations": self.sole,
+            "pair_valid": self.pair_valid, "pair_feasible": self.pair_feasible,
+            "pair_violations": self.pair_violations,
             "front_index": self.front_i, "front_f": self.front_f,
             "buffer_index": np.concatenate([np.empty(0, dtype=np.int64), *self.buf_i]),
             "buffer_f": np.concatenate([np.empty((0, k)), *self.buf_f]),
@@ -498,6 +623,8 @@ class _State:
         self.buffered = int(meta["buffered"])
         self.t_eval, self.t_front = float(meta["evaluate_s"]), float(meta["pareto_s"])
         self.violations, self.sole = a["violations"], a["sole_violations"]
+        self.pair_valid, self.pair_feasible = a["pair_valid"], a["pair_feasible"]
+        self.pair_violations = a["pair_violations"]
         self.front_i, self.front_f = a["front_index"], a["front_f"]
         self.buf_i, self.buf_f = [a["buffer_index"]], [a["buffer_f"]]
         self.samp_i, self.samp_f = [a["sample_index"]], [a["sample_f"]]
@@ -530,7 +657,8 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
     arrays = batching.replicate(space.device_arrays(ds), sharding)
     stride = max(1, math.ceil(n / s.config["outputs"]["plot_sample"]))
     names = s.constraint_names
-    st = _State(len(names), len(s.objectives), collect_feasible > 0)
+    st = _State(len(names), len(s.objectives), collect_feasible > 0, ds.shape[0])
+    per_pair = int(np.prod(ds.shape[1:], dtype=np.int64))
     merge_at = max(chunk, MERGE_ROWS)
     keep: dict[str, list] = {"index": [], "metrics": [], "margins": [], "status": []}
     if checkpoint is not None and (keep_candidates or jax.process_count() > 1):
@@ -551,74 +679,77 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
             print(f"note: {checkpoint.path} exists; starting over (pass --resume to continue "
                   "from it); it will be replaced", file=sys.stderr)
     last_save = time.perf_counter()
-    show = not quiet and sys.stderr.isatty()
-    bar = None
-    if show:
-        from tqdm import tqdm
+    from .progress import Progress
 
-        bar = tqdm(total=n, initial=st.start, unit="cand", unit_scale=True, file=sys.stderr,
-                   desc=s.config["study"]["name"])
-    for start in range(st.start, n, chunk):
-        stop = min(start + chunk, n)
-        idx = np.arange(start, start + chunk, dtype=np.int64)
-        idx[stop - start:] = start  # pad: reuse one compiled shape, padded rows dropped below
-        ta = time.perf_counter()
-        metrics, g, status, f, feas = batching.fetch(
-            kernel(batching.shard_batch(idx, sharding), arrays, s.req, s.lim,
-                   s.sensor_resolution))
-        st.t_eval += time.perf_counter() - ta
-        m = stop - start
-        g, status, f, feas = g[:m], status[:m], f[:m], feas[:m]
-        valid = status == 0
-        st.n_valid += int(valid.sum())
-        viol = (g > 0) & valid[:, None]
-        st.violations += viol.sum(axis=0)
-        one = viol.sum(axis=1) == 1
-        st.sole += (viol & one[:, None]).sum(axis=0)
-        st.n_feasible += int(feas.sum())
-        if st.feas_i is not None:
-            st.feas_i = (None if st.n_feasible > collect_feasible
-                         else st.feas_i + [idx[:m][feas]])
-        tb = time.perf_counter()
-        if feas.any():
-            # Filter the chunk's own front first, buffer it, and merge with the running front
-            # when the buffer is full (bounded: at most `merge_at` rows wait).
-            mask = pareto.non_dominated(f[feas])
-            st.buf_i.append(idx[:m][feas][mask])
-            st.buf_f.append(f[feas][mask])
-            st.buffered += int(mask.sum())
-        if st.buffered >= merge_at or (stop == n and st.buffered):
-            cand_i = np.concatenate([st.front_i, *st.buf_i])
-            cand_f = np.concatenate([st.front_f, *st.buf_f])
-            mask = pareto.non_dominated(cand_f)
-            st.front_i, st.front_f = cand_i[mask], cand_f[mask]
-            st.buf_i, st.buf_f, st.buffered = [], [], 0
-        st.t_front += time.perf_counter() - tb
-        pick = (idx[:m] % stride) == 0
-        st.samp_i.append(idx[:m][pick])
-        st.samp_f.append(np.where(np.isfinite(f[pick]), f[pick], np.nan))
-        st.samp_ok.append(feas[pick])
-        if keep_candidates:
-            keep["index"].append(idx[:m])
-            keep["metrics"].append(metrics[:m])
-            keep["margins"].append(g)
-            keep["status"].append(status)
-        st.start = stop
-        # The last chunk is checkpointed too when the sweep took longer than the interval:
-        # a failure in the stages after it then resumes without sweeping again.
-        now = time.perf_counter()
-        if checkpoint is not None and ((stop < n and now - last_save >= checkpoint.interval_s)
-                                       or (stop == n and now - t0 >= checkpoint.interval_s)):
-            meta, state = st.to_checkpoint()
-            ckpt.save(checkpoint.path, key, {**meta, "candidates": n, "chunk": chunk,
-                                             "devices": n_dev}, state)
-            last_save = time.perf_counter()
-        if (start // chunk) % TRIM_EVERY_CHUNKS == TRIM_EVERY_CHUNKS - 1:
-            _trim_heap()
-        if bar is not None:
+    bar = Progress(f"{s.config['study']['name']}: closed-form sweep", total=n, unit="candidates",
+                   quiet=quiet, initial=st.start)
+    stop_request = _InterruptAtChunkEnd()
+    try:
+        for start in range(st.start, n, chunk):
+            stop = min(start + chunk, n)
+            idx = np.arange(start, start + chunk, dtype=np.int64)
+            idx[stop - start:] = start  # pad: reuse one compiled shape, padded rows dropped below
+            ta = time.perf_counter()
+            metrics, g, status, f, feas = batching.fetch(
+                kernel(batching.shard_batch(idx, sharding), arrays, s.req, s.lim,
+                       s.sensor_resolution))
+            st.t_eval += time.perf_counter() - ta
+            m = stop - start
+            g, status, f, feas = g[:m], status[:m], f[:m], feas[:m]
+            valid = status == 0
+            st.n_valid += int(valid.sum())
+            viol = (g > 0) & valid[:, None]
+            st.violations += viol.sum(axis=0)
+            one = viol.sum(axis=1) == 1
+            st.sole += (viol & one[:, None]).sum(axis=0)
+            st.n_feasible += int(feas.sum())
+            _count_pairs(st, idx[:m] // per_pair, valid, feas, viol)
+            if st.feas_i is not None:
+                st.feas_i = (None if st.n_feasible > collect_feasible
+                             else st.feas_i + [idx[:m][feas]])
+            tb = time.perf_counter()
+            if feas.any():
+                # Filter the chunk's own front first, buffer it, and merge with the running front
+                # when the buffer is full (bounded: at most `merge_at` rows wait).
+                mask = pareto.non_dominated(f[feas])
+                st.buf_i.append(idx[:m][feas][mask])
+                st.buf_f.append(f[feas][mask])
+                st.buffered += int(mask.sum())
+            if st.buffered >= merge_at or (stop == n and st.buffered):
+                cand_i = np.concatenate([st.front_i, *st.buf_i])
+                cand_f = np.concatenate([st.front_f, *st.buf_f])
+                mask = pareto.non_dominated(cand_f)
+                st.front_i, st.front_f = cand_i[mask], cand_f[mask]
+                st.buf_i, st.buf_f, st.buffered = [], [], 0
+            st.t_front += time.perf_counter() - tb
+            pick = (idx[:m] % stride) == 0
+            st.samp_i.append(idx[:m][pick])
+            st.samp_f.append(np.where(np.isfinite(f[pick]), f[pick], np.nan))
+            st.samp_ok.append(feas[pick])
+            if keep_candidates:
+                keep["index"].append(idx[:m])
+                keep["metrics"].append(metrics[:m])
+                keep["margins"].append(g)
+                keep["status"].append(status)
+            st.start = stop
+            # The last chunk is checkpointed too when the sweep took longer than the interval:
+            # a failure in the stages after it then resumes without sweeping again.
+            now = time.perf_counter()
+            if checkpoint is not None and ((stop < n and now - last_save >= checkpoint.interval_s)
+                                           or (stop == n and now - t0 >= checkpoint.interval_s)):
+                meta, state = st.to_checkpoint()
+                ckpt.save(checkpoint.path, key, {**meta, "candidates": n, "chunk": chunk,
+                                                 "devices": n_dev}, state)
+                last_save = time.perf_counter()
+            if (start // chunk) % TRIM_EVERY_CHUNKS == TRIM_EVERY_CHUNKS - 1:
+                _trim_heap()
             bar.update(m)
-    if bar is not None:
-        bar.close()
+            if stop_request.requested:  # Ctrl-C: the state is whole here; save it and stop
+                bar.close("interrupted")
+                _raise_interrupted(s, st, n, chunk, n_dev, checkpoint, key)
+    finally:
+        stop_request.restore()
+    bar.close()
     order = np.argsort(st.front_i, kind="stable")
     cands = None
     if keep_candidates:
@@ -628,6 +759,7 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
         n=n, n_valid=st.n_valid, n_feasible=st.n_feasible,
         violations=dict(zip(names, map(int, st.violations), strict=True)),
         sole_violations=dict(zip(names, map(int, st.sole), strict=True)),
+        pair_counts=PairCounts(st.pair_valid, st.pair_feasible, st.pair_violations),
         front_index=st.front_i[order], front_f=st.front_f[order],
         sample_index=np.concatenate([np.empty(0, dtype=np.int64), *st.samp_i]),
         sample_f=np.concatenate([np.empty((0, k)), *st.samp_f]),
@@ -638,6 +770,51 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
         feasible_index=None if st.feas_i is None else np.concatenate(
             [np.empty(0, dtype=np.int64), *st.feas_i]),
         devices=n_dev, resumed_from=resumed_from)
+
+
+class _InterruptAtChunkEnd:
+    """The first Ctrl-C (SIGINT) during a sweep is held until the chunk in flight is done,
+    so the checkpoint written then is whole; a second one interrupts at once."""
+
+    def __init__(self) -> None:
+        import signal
+        import threading
+
+        self.requested = False
+        self._previous = None
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+
+    def _handler(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def restore(self) -> None:
+        import signal
+
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+
+def _raise_interrupted(s: Setup, st: _State, n: int, chunk: int, n_dev: int,
+                       checkpoint: Checkpointing | None, key: str | None) -> None:
+    """Write the checkpoint of an interrupted sweep (when the run checkpoints) and raise
+    Interrupted saying where it is and how to continue."""
+    from . import checkpoint as ckpt
+    from .errors import Interrupted
+
+    if checkpoint is None:
+        raise Interrupted(f"interrupted at candidate {st.start:,} of {n:,}; this run is not "
+                          "checkpointed (outputs.candidates_parquet or several processes), "
+                          "so nothing was written; previous results are untouched")
+    meta, state = st.to_checkpoint()
+    ckpt.save(checkpoint.path, key, {**meta, "candidates": n, "chunk": chunk,
+                                     "devices": n_dev}, state)
+    raise Interrupted(f"interrupted at candidate {st.start:,} of {n:,}; checkpoint written to "
+                      f"{checkpoint.path}; previous results are untouched; continue with the "
+                      "same command and --resume")
 
 
 def evaluate_indices(s: Setup, index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -1003,6 +1180,10 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     resume=True continues from it (see docs/scaling.md); it is removed once results are in."""
     t_start = time.perf_counter()
     s = setup(config, path)
+    from . import jobsize
+
+    estimate_s, how = time_estimate_s(s)
+    jobsize.note_if_long(f"{s.config['study']['name']} ({how})", estimate_s, quiet)
     o = s.config["outputs"]
     want_parquet = o["candidates_parquet"]
     if want_parquet and s.space.size > o["candidates_parquet_max"]:
@@ -1021,10 +1202,14 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         from . import verify
 
         cf_front, cf_front_f = res.front_index, res.front_f
-        vr = verify.verify(s, vs, res.feasible_index, cf_front)
+        vr = verify.verify(s, vs, res.feasible_index, cf_front, quiet=quiet)
         res.front_index, res.front_f = verify.verified_front(s, vr)
         verify_summary = verify.summary(s, vr, cf_front, res.front_index)
         res.timings.update(vr.timings)
+    from .progress import Progress
+
+    post = Progress(f"{s.config['study']['name']}: post-processing (refine, k_s intervals, "
+                    "chosen designs)", quiet=quiet)
     refined = None
     if s.config["refine"]["enabled"]:  # gradient refinement merged into pareto.csv
         from . import refine
@@ -1059,9 +1244,11 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     # The refinement block's two hypervolumes keep the sweep front's normalization.
     grid_ideal = res.front_f.min(axis=0) if res.front_f.size else None
     grid_nadir = res.front_f.max(axis=0) if res.front_f.size else None
+    nothing = _nothing_feasible(s, res, verify_summary, int(front_f.shape[0]))
+    post.close()
     t_plots = time.perf_counter()
     rss_post = _rss()
-    with atomic_directory(out_dir) as tmp:
+    with atomic_directory(out_dir, s.config["study"]["name"], "design-sweep") as tmp:
         if refined is None:
             _write_rows_csv(tmp / "pareto.csv", s, res.front_index, vr=vr)
         else:
@@ -1083,6 +1270,8 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         plots = []
         if o["plots"]:
             from .plots import study as plots_study
+
+            drawing = Progress(f"{s.config['study']['name']}: plots", quiet=quiet)
 
             if refined is None:
                 plots = plots_study.draw_all(tmp, s, res, intervals, chosen, curves)
@@ -1118,6 +1307,7 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                 plots += plots_study.draw_verify(tmp, s, vr, cf_front,
                                                  [d.label for d in shown], shown_index, traj,
                                                  checks=checks, note=note)
+            drawing.close()
         t_end = time.perf_counter()
         summary = {
             "study": s.config["study"]["name"],
@@ -1129,6 +1319,7 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             "candidates": res.n, "valid": res.n_valid, "feasible": res.n_feasible,
             "violations": res.violations, "sole_violations": res.sole_violations,
             "front_size": int(front_f.shape[0]),
+            **({} if nothing is None else {"nothing_feasible": nothing}),
             "objectives": {n: {"sense": OBJECTIVES[n][0], "unit": OBJECTIVES[n][1]}
                            for n in s.objectives},
             "normalization": None if ideal is None else {
@@ -1169,6 +1360,10 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             f"{k} {v}" for k, v in res.violations.items() if v),
         f"results and plots in {out_dir}/",
     ]
+    if nothing is not None:
+        from . import infeasibility
+
+        lines[2:2] = infeasibility.lines(nothing)
     if s.doubtful:
         lines.insert(-1, f"doubtful datasheet values in {len(s.doubtful)} swept part(s) "
                          "(summary.json doubtful_parts; chosen designs flag theirs)")
@@ -1188,6 +1383,23 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         lines.insert(2, f"k_s intervals: {len(open_rows)} of {len(intervals.rows)} "
                         "(motor, transmission, omega_c, zeta_c) open (ks_intervals.csv)")
     return StudySummary(out_dir=out_dir, lines=lines)
+
+
+def _nothing_feasible(s: Setup, res: SweepResult, verify_summary: dict | None,
+                      front_size: int) -> dict | None:
+    """The summary's explanation when the front is empty (None otherwise)."""
+    if front_size:
+        return None
+    from . import infeasibility
+
+    if res.n_feasible and verify_summary is not None:
+        return infeasibility.time_domain(verify_summary)
+    if res.n_feasible:
+        return None
+    labels = [f"{c.motor} + {c.transmission}" for c in s.space.combos]
+    pc = res.pair_counts
+    return infeasibility.explain(s.constraint_names, labels, pc.valid, pc.violations,
+                                 res.n - res.n_valid)
 
 
 @dataclass(frozen=True)

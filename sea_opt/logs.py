@@ -46,7 +46,8 @@ UNITS = {
 class StepLog:
     """One experiment, SI (or rotary SI), samples in time order.
 
-    file: where it came from; t [s]; F_m_cmd, F_l [N]; x_m, x_l [m] or None when not logged.
+    file: where it came from; t [s]; F_m_cmd, F_l [N]; x_m, x_l [m] or None when not logged;
+    reference [N]: an independent measurement of F_l (a load cell) or None.
     """
 
     file: str
@@ -55,10 +56,11 @@ class StepLog:
     F_l: np.ndarray
     x_m: np.ndarray | None = None
     x_l: np.ndarray | None = None
+    reference: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = self.t.shape[0]
-        for name in ("t", "F_m_cmd", "F_l", "x_m", "x_l"):
+        for name in ("t", "F_m_cmd", "F_l", "x_m", "x_l", "reference"):
             a = getattr(self, name)
             if a is None:
                 continue
@@ -109,12 +111,13 @@ def parse_assignments(items: Sequence[str], flag: str, *, numeric: bool) -> dict
 
 
 def load_log(path: str | os.PathLike, columns: Mapping[str, str] | None = None,
-             scales: Mapping[str, float] | None = None) -> StepLog:
+             scales: Mapping[str, float] | None = None, reference: str | None = None) -> StepLog:
     """Read one log CSV into a StepLog (SI after scaling).
 
     columns: canonical name -> file column (default: the canonical name itself).
     scales: canonical name -> factor that multiplies the file's numbers into SI (default 1).
     An optional column (x_m, x_l) is read when mapped or present under its canonical name.
+    reference: file column of an independent F_l measurement (scaled like F_l), or None.
     Raises UserError for a missing column, an empty/NaN/non-numeric cell, times that are not
     strictly increasing, too few samples, or a command that never changes (no excitation).
     """
@@ -142,6 +145,9 @@ def load_log(path: str | os.PathLike, columns: Mapping[str, str] | None = None,
             raise UserError(f"{p}: missing column {columns[name]!r}, mapped to {name} by "
                             f"--column {name}={columns[name]} (columns present: "
                             f"{', '.join(repr(h) for h in header)})")
+    if reference is not None and reference not in header:
+        raise UserError(f"{p}: missing column {reference!r}, named by --reference {reference} "
+                        f"(columns present: {', '.join(repr(h) for h in header)})")
     if len(rows) < MIN_SAMPLES:
         raise UserError(f"{p}: {len(rows)} samples; a step-response log needs at least "
                         f"{MIN_SAMPLES}")
@@ -175,14 +181,24 @@ def load_log(path: str | os.PathLike, columns: Mapping[str, str] | None = None,
     if np.ptp(data["F_l"]) == 0:
         raise UserError(f"{p}: {describe('F_l')} is constant: the spring force sensor shows no "
                         f"response")
+    ref = None
+    if reference is not None:
+        values, _ = parse_float_column(p, header, rows, reference, allow_bad=False)
+        bad = np.flatnonzero(~np.isfinite(values))
+        if bad.size:
+            i = int(bad[0])
+            raise UserError(f"{p}: row {i + 2}, column {reference!r} (--reference): expected a "
+                            f"finite number, got {rows[i][header.index(reference)].strip()!r}")
+        ref = values * scales.get("F_l", 1.0)
     return StepLog(file=str(p), t=t, F_m_cmd=cmd, F_l=data["F_l"], x_m=data["x_m"],
-                   x_l=data["x_l"])
+                   x_l=data["x_l"], reference=ref)
 
 
 def load_logs(paths: Sequence[str | os.PathLike], columns: Mapping[str, str] | None = None,
-              scales: Mapping[str, float] | None = None) -> list[StepLog]:
+              scales: Mapping[str, float] | None = None,
+              reference: str | None = None) -> list[StepLog]:
     """load_log for each path; every log must carry the same optional columns."""
-    logs = [load_log(p, columns, scales) for p in paths]
+    logs = [load_log(p, columns, scales, reference) for p in paths]
     for name in ("x_m", "x_l"):
         has = [getattr(g, name) is not None for g in logs]
         if any(has) and not all(has):

@@ -1,0 +1,210 @@
+"""Stage 2 of identification: output error by Levenberg-Marquardt over independent groups.
+
+Every log has 9 columns: the simulator's θ (8, natural units) and its sensor offset. A Layout
+says which LM coordinate q drives each column (or that it is held): a shared parameter is one
+q for all logs, a per-log delay or offset one q per log, and a fit of every log alone is one
+group of q per log. Groups are independent (no log depends on two groups), so each has its own
+damping and accepts or rejects its own steps; a joint fit is the case of a single group.
+
+The Jacobian comes per log from one compiled program (forward mode through the rollout,
+`simulator.log_normal_equations`), whatever the layout: a new layout never recompiles.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import jax.numpy as jnp
+import numpy as np
+
+from .simulator import N_THETA, Grid, LogArrays, log_normal_equations, simulate_logs
+
+COLUMNS = N_THETA + 1
+"""Columns per log: θ (8) and the sensor offset."""
+
+
+@dataclass(frozen=True)
+class Layout:
+    """How the LM coordinates q map onto each log's columns.
+
+    index (n_logs, 9): the q that drives a column, -1 where it is held at `held` (n_logs, 9).
+    For each q: base (value at q = 0), scale (linear kinds: value = base + scale q),
+    log_kind (value = base e^q: strictly positive quantities), lower/upper bounds (natural
+    units) and group (its independent group).
+    """
+
+    index: np.ndarray
+    held: np.ndarray
+    base: np.ndarray
+    scale: np.ndarray
+    log_kind: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    group: np.ndarray
+
+    @property
+    def n_q(self) -> int:
+        return int(self.base.shape[0])
+
+    def natural(self, q: np.ndarray) -> np.ndarray:
+        """The value of every q in natural units."""
+        with np.errstate(over="ignore"):
+            return np.where(self.log_kind, self.base * np.exp(q), self.base + self.scale * q)
+
+    def derivative(self, q: np.ndarray) -> np.ndarray:
+        """d value / d q for every q."""
+        return np.where(self.log_kind, self.natural(q), self.scale)
+
+    def columns(self, q: np.ndarray) -> np.ndarray:
+        """Every log's 9 columns (θ, offset) at q: (n_logs, 9)."""
+        nat = self.natural(q)
+        return np.where(self.index >= 0, nat[np.maximum(self.index, 0)], self.held)
+
+    def project(self, q: np.ndarray) -> np.ndarray:
+        """q clipped onto the bounds."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lo = np.where(self.log_kind, np.log(np.maximum(self.lower, 0) / self.base),
+                          (self.lower - self.base) / self.scale)
+            hi = np.where(self.log_kind, np.log(self.upper / self.base),
+                          (self.upper - self.base) / self.scale)
+        return np.clip(q, np.nan_to_num(lo, nan=-np.inf), np.nan_to_num(hi, nan=np.inf))
+
+    def log_group(self) -> np.ndarray:
+        """The group of each log (-1: nothing of it is fitted)."""
+        out = np.full(self.index.shape[0], -1)
+        for j, row in enumerate(self.index):
+            used = row[row >= 0]
+            if used.size:
+                groups = np.unique(self.group[used])
+                if groups.size != 1:
+                    raise ValueError(f"log {j} depends on groups {groups.tolist()}")
+                out[j] = groups[0]
+        return out
+
+
+@dataclass(frozen=True)
+class LMResult:
+    """q at the optimum, SSR (total and per log), iterations, convergence and JᵀJ in q."""
+
+    q: np.ndarray
+    ssr: float
+    ssr_per_log: np.ndarray
+    iterations: int
+    converged: bool
+    jtj: np.ndarray
+
+
+class Evaluator:
+    """The two compiled programs over one batch of logs: per-log SSR, and the normal
+    equations in q for a layout."""
+
+    def __init__(self, batch: LogArrays, grid: Grid, programs: tuple | None = None):
+        self.batch, self.grid = batch, grid
+        self.w = np.asarray(batch.w)
+        self.y = np.asarray(batch.y)
+        # ahead-of-time compiled (simulate_logs, log_normal_equations) for this batch's shapes
+        self.programs = programs or (simulate_logs, log_normal_equations)
+
+    def with_batch(self, batch: LogArrays) -> Evaluator:
+        """The same programs on another batch of the same shapes."""
+        return Evaluator(batch, self.grid, self.programs)
+
+    def with_grid(self, grid: Grid) -> Evaluator:
+        """The same programs with other traced grid values (the same K)."""
+        return Evaluator(self.batch, grid, self.programs)
+
+    def simulate(self, columns: np.ndarray) -> np.ndarray:
+        """F_l without offset for every log (n, S)."""
+        return self.simulate_all(columns)[0]
+
+    def simulate_all(self, columns: np.ndarray) -> tuple[np.ndarray, ...]:
+        """(F_l without offset (n, S), saturated fraction (n,), peak speed (n,))."""
+        return tuple(np.asarray(a) for a in self.programs[0](
+            jnp.asarray(columns[:, :N_THETA]), self.batch, self.grid))
+
+    def ssr_per_log(self, columns: np.ndarray) -> np.ndarray:
+        sim = self.simulate(columns)
+        r = self.w * (self.y - sim - columns[:, N_THETA:])
+        return np.sum(r * r, axis=1)
+
+    def normal_equations(self, layout: Layout, q: np.ndarray):
+        """(JᵀJ, Jᵀr) in q and the SSR per log."""
+        cols = layout.columns(q)
+        jtj_l, jtr_l, ssr = (np.asarray(a) for a in self.programs[1](
+            jnp.asarray(cols[:, :N_THETA]), jnp.asarray(cols[:, N_THETA]), self.batch,
+            self.grid))
+        d = layout.derivative(q)
+        jtj = np.zeros((layout.n_q, layout.n_q))
+        jtr = np.zeros(layout.n_q)
+        for j, row in enumerate(layout.index):
+            used = np.flatnonzero(row >= 0)
+            if not used.size:
+                continue
+            k = row[used]
+            dk = d[k]
+            np.add.at(jtj, (k[:, None], k[None, :]),
+                      jtj_l[j][np.ix_(used, used)] * np.outer(dk, dk))
+            np.add.at(jtr, k, jtr_l[j][used] * dk)
+        return jtj, jtr, ssr
+
+
+def levenberg_marquardt(q0: np.ndarray, layout: Layout, evaluator: Evaluator, max_iter: int,
+                        progress: Callable[[str], None] | None = None,
+                        label: str = "") -> LMResult:
+    """Minimize the summed squared simulation error; Levenberg-Marquardt with Marquardt's
+    diagonal scaling and projection onto the bounds, one damping per independent group."""
+    log_group = layout.log_group()
+    groups = np.unique(layout.group)
+    members = {g: np.flatnonzero(layout.group == g) for g in groups}
+    logs_of = {g: np.flatnonzero(log_group == g) for g in groups}
+    q = layout.project(np.asarray(q0, dtype=float))
+    jtj, jtr, ssr_log = evaluator.normal_equations(layout, q)
+    lam = dict.fromkeys(groups, 1e-3)
+    samples = {g: max(float(np.sum(evaluator.w[logs_of[g]])), 1.0) for g in groups}
+    active = set(groups.tolist())
+    it = 0
+    while active and it < max_iter:
+        it += 1
+        q_try = q.copy()
+        pending = set(active)
+        accepted: dict = {}
+        for _ in range(30):
+            for g in pending:
+                k = members[g]
+                a = jtj[np.ix_(k, k)]
+                diag = np.maximum(np.diag(a), 1e-12 * max(float(np.max(np.diag(a))), 1e-300))
+                try:
+                    step = np.linalg.solve(a + lam[g] * np.diag(diag), -jtr[k])
+                except np.linalg.LinAlgError:
+                    step = np.zeros(k.size)
+                q_try[k] = q[k] + step
+            q_try = np.where(np.isin(np.arange(layout.n_q), np.concatenate(
+                [members[g] for g in pending])), layout.project(q_try), q_try)
+            ssr_new = evaluator.ssr_per_log(layout.columns(q_try))
+            for g in list(pending):
+                old, new = float(np.sum(ssr_log[logs_of[g]])), float(np.sum(ssr_new[logs_of[g]]))
+                if np.isfinite(new) and new < old:
+                    accepted[g] = ((old - new) / max(old, 1e-300),
+                                   float(np.max(np.abs(q_try[members[g]] - q[members[g]]))))
+                    pending.discard(g)
+                else:
+                    lam[g] *= 4
+                    q_try[members[g]] = q[members[g]]
+            if not pending:
+                break
+        active -= pending  # no descent direction left at machine precision
+        for g, (rel, moved) in accepted.items():
+            lam[g] = max(lam[g] / 3, 1e-12)
+            # converged when the decrease is below 1e-4 of the noise variance (Δχ² < 1e-4):
+            # what is left to gain moves the parameters by a tiny fraction of a stderr
+            if rel * samples[g] < 1e-4 or moved < 1e-9:
+                active.discard(g)
+        if not accepted:
+            break
+        q = q_try
+        jtj, jtr, ssr_log = evaluator.normal_equations(layout, q)
+        if progress is not None:
+            progress(f"{label}iteration {it}: SSR {float(np.sum(ssr_log)):.6g}")
+    return LMResult(q=q, ssr=float(np.sum(ssr_log)), ssr_per_log=ssr_log, iterations=it,
+                    converged=not active, jtj=jtj)

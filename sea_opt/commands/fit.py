@@ -7,6 +7,7 @@ import contextlib
 import json
 import sys
 import textwrap
+import time
 from pathlib import Path
 
 from . import enable_x64, positive_float, positive_int
@@ -60,6 +61,19 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "spacing)")
     p.add_argument("--offsets", choices=("per-log", "shared", "none"), default="per-log",
                    help="sensor zero: one per log (default), one for all, or none")
+    p.add_argument("--delays", choices=("per-log", "shared"), default="per-log",
+                   help="transport delay: one per log (default: the logged command time is "
+                        "not when the motor received it) or one for all")
+    p.add_argument("--deadband", action="store_true",
+                   help="also fit a command deadband (F_m = g sign(u) max(|u| - deadband, 0))")
+    p.add_argument("--reference", metavar="COLUMN", default=None,
+                   help="file column of an independent output measurement (a load cell, "
+                        "scaled like F_l): each log's agreement with it is reported")
+    p.add_argument("--exclude-inconsistent", action="store_true",
+                   help="leave out of the fit the logs whose sensors disagree with "
+                        "--reference or whose rest offset is large against their step")
+    p.add_argument("--no-per-log-fits", dest="per_log_fits", action="store_false",
+                   help="skip refitting every log alone (no between-log check)")
     p.add_argument("--max-iter", type=positive_int, default=100, metavar="N",
                    help="Levenberg-Marquardt iterations at most (default 100)")
     p.add_argument("--out", metavar="FIT.json", default=None,
@@ -89,23 +103,31 @@ def _check_outputs(args: argparse.Namespace) -> None:
 def summary_lines(result) -> list[str]:
     """The printed report: one line per parameter and per log, then the residual verdicts."""
     lines = []
-    for name in ("m_m", "b_m", "F_sat", "V_sat", "F_c", "delay_s", "command_gain"):
-        p = result.parameters[name]
+    agreement = result.consistency.get("parameters", {})
+    for name, p in result.parameters.items():
         if p.identifiable:
             lo, hi = p.ci95
-            lines.append(f"  {name:13s} {p.value:.6g} {p.unit}  (stderr {p.stderr:.3g}, "
-                         f"95% CI [{lo:.6g}, {hi:.6g}])")
+            flag = agreement.get(name, {}).get("agree")
+            tail = "" if flag is None else ("; logs agree" if flag else "; LOGS DISAGREE")
+            lines.append(f"  {name:16s} {p.value:.6g} {p.unit}  (95% CI [{lo:.6g}, {hi:.6g}], "
+                         f"{p.basis}{tail})")
         else:
             bound = (f">= {p.lower_bound:.6g}" if p.lower_bound is not None else
                      f"<= {p.upper_bound:.6g}" if p.upper_bound is not None else "unknown")
-            lines.append(f"  {name:13s} not identifiable ({bound} {p.unit})")
+            lines.append(f"  {name:16s} not identifiable ({bound} {p.unit})")
     from ..identify import UNITS
 
     fitted = "fitted" if result.k_s_fitted else "given"
-    lines.append(f"  {'k_s':13s} {result.k_s:.6g} {UNITS[result.units]['k_s']} ({fitted})")
+    lines.append(f"  {'k_s':16s} {result.k_s:.6g} {UNITS[result.units]['k_s']} ({fitted})")
     for g in result.logs:
-        lines.append(f"  {g.role:10s} fit {g.fit_percent:6.2f} %  {g.samples:6d} samples  "
-                     f"{Path(g.file).name}")
+        delay = "" if g.delay_s is None else f"  delay {1000 * g.delay_s:6.2f} ms"
+        flags = f"  [{'; '.join(g.flags)}]" if g.flags else ""
+        lines.append(f"  {g.role:10s} fit {g.fit_percent:6.2f} %  {g.samples:6d} samples"
+                     f"{delay}  {Path(g.file).name}{flags}")
+    ring = result.consistency.get("ringing", {})
+    if "data_frequency_hz" in ring:
+        lines.append(f"  ringing: {ring['data_frequency_hz']:.3g} Hz in the logs, "
+                     f"{ring['model_frequency_hz']:.3g} Hz from sqrt(k_s/m_m): {ring['verdict']}")
     r = result.residuals
     lines.append(f"  residuals: {r['whiteness']['verdict']}, "
                  f"{r['input_independence']['verdict']} with the command "
@@ -133,8 +155,8 @@ def run(args: argparse.Namespace) -> int:
     if overlap:
         raise UserError(f"--validate {sorted(overlap)[0]}: a log cannot be both fitted and "
                         f"held out")
-    fit_logs = load_logs(args.logs, columns, scales)
-    val_logs = load_logs(args.validate, columns, scales) if args.validate else []
+    fit_logs = load_logs(args.logs, columns, scales, args.reference)
+    val_logs = load_logs(args.validate, columns, scales, args.reference) if args.validate else []
     if val_logs and fit_logs:
         for name in ("x_l",):
             if (fit_logs[0].x_l is None) != (val_logs[0].x_l is None):
@@ -142,8 +164,20 @@ def run(args: argparse.Namespace) -> int:
     k_s = args.k_s_linear if args.k_s_linear is not None else args.k_s_rotary
     settings = FitSettings(k_s=k_s, units=args.units, delay_max_s=args.delay_max_ms / 1000,
                            step_s=None if args.step_ms is None else args.step_ms / 1000,
-                           max_iter=args.max_iter, offsets=args.offsets)
-    result = fit(fit_logs, val_logs, settings)
+                           max_iter=args.max_iter, offsets=args.offsets, delays=args.delays,
+                           deadband=args.deadband, per_log_fits=args.per_log_fits,
+                           exclude_inconsistent=args.exclude_inconsistent)
+    if args.exclude_inconsistent and args.reference is None:
+        print("sea-opt fit: note: --exclude-inconsistent without --reference leaves out only "
+              "logs with a large rest offset", file=sys.stderr)
+    t0 = time.perf_counter()
+
+    def progress(message: str) -> None:
+        if not args.quiet:
+            print(f"  [{time.perf_counter() - t0:5.1f} s] {message}", file=sys.stderr,
+                  flush=True)
+
+    result = fit(fit_logs, val_logs, settings, progress=progress)
 
     # everything is computed before anything is written; all outputs appear together or none
     report = json.dumps(result.to_dict(), indent=2, allow_nan=False) + "\n"
@@ -163,6 +197,11 @@ def run(args: argparse.Namespace) -> int:
               f"{result.elapsed_s:.1f} s:", file=sys.stdout)
         for line in summary_lines(result):
             print(line, file=sys.stdout)
+    for warning in result.consistency.get("warnings", []):
+        print(f"sea-opt fit: warning: {warning}", file=sys.stderr)
+    for item in result.consistency.get("excluded", []):
+        print(f"sea-opt fit: excluded {Path(item['file']).name}: {'; '.join(item['reasons'])}",
+              file=sys.stderr)
     if not result.diagnostics["lm_converged"]:
         print(f"sea-opt fit: warning: Levenberg-Marquardt stopped at --max-iter "
               f"{args.max_iter} before converging; the estimates may improve with more",

@@ -81,13 +81,15 @@ def onset_s(log: StepLog, fraction: float = 0.3) -> float | None:
     if abs(step) <= 5 * std + 1e-12:
         return None
     i = first_change(log)
-    rel = (log.F_l[i:] - rest) / step
+    # from the last sample before the logged change: behind a sampling gap the response may
+    # already be under way at the logged change (the onset is then negative)
+    rel = (log.F_l[i - 1:] - rest) / step
     above = np.flatnonzero(rel >= fraction)
     if not above.size:
         return None
-    k = i + int(above[0])
-    if k == i:
-        return 0.0
+    k = i - 1 + int(above[0])
+    if k == i - 1:
+        return float(log.t[k] - log.t[i])
     r0, r1 = (log.F_l[k - 1] - rest) / step, (log.F_l[k] - rest) / step
     s = (fraction - r0) / (r1 - r0) if r1 != r0 else 1.0
     return float(log.t[k - 1] + s * (log.t[k] - log.t[k - 1]) - log.t[i])

@@ -465,8 +465,11 @@ def _parameters(f: _Fitter, layout: Layout, lm: LMResult, stderr_q: np.ndarray,
             re = C.random_effects(cols[:, D], stderr_q[q_of_log])
             between[name] = re
             if "mean" in re:
-                params[name] = _estimate(name, unit, re["mean"], re["stderr"],
-                                         tuple(re["ci95"]), f"between logs ({f.n} per-log delays)")
+                # each log determines its own delay; the interval is the spread of the logs'
+                # (it may reach below zero: a gap at the step lets a logged step run late)
+                params[name] = ParameterEstimate(
+                    name, unit, True, value=re["mean"], stderr=re["stderr"],
+                    interval=tuple(re["ci95"]), basis=f"between logs ({f.n} per-log delays)")
                 continue
         value, se = float(cols[0, c]), float(stderr_q[q_of_log[0]])
         interval, basis = (value - 1.96 * se, value + 1.96 * se), "joint fit"

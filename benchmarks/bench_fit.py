@@ -35,7 +35,7 @@ from sea_opt.logs import SyntheticTruth, synthetic_step_log, synthetic_trajector
 TRUTH = SyntheticTruth(m_m=128.0, b_m=635.0, k_s=315000.0, F_sat=1350.0, V_sat=0.25,
                        F_c=20.0, delay_s=0.0083, command_gain=0.95)
 TRUE = np.array([128.0, 635.0, 20.0, 0.0083, 0.95, 1350.0, 0.25])
-NAMES = identify.PARAMETERS
+NAMES = identify.PARAMETERS[:7]  # the deadband is not part of this model
 AMPLITUDES = (250.0, 400.0, 550.0, 700.0, 900.0, 1200.0, 1500.0, 1800.0, 2100.0, 2400.0)
 TIMES = np.array([0.0, 0.5, 3.0])
 DURATION = 6.0  # ~3000 samples at 2 ms mean spacing
@@ -74,6 +74,31 @@ def scipy_peer(logs, start: identify.ConvexStart, h: float, v_eps: float):
     return theta_of(res.x), res.nfev, res.njev
 
 
+def cli_cold(logs) -> float:
+    """Wall time of `python -m sea_opt.cli fit` on the logs written as CSV, in a fresh
+    process with no compilation cache (default settings: per-log delays and fits) [s]."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        paths = []
+        for g in logs:
+            path = os.path.join(tmp, g.file)
+            rows = "\n".join(f"{a!r},{b!r},{c!r}" for a, b, c in zip(g.t, g.F_m_cmd, g.F_l,
+                                                                       strict=True))
+            with open(path, "w") as fh:
+                fh.write("t,F_m_cmd,F_l\n" + rows + "\n")
+            paths.append(path)
+        env = {**os.environ, "JAX_ENABLE_COMPILATION_CACHE": "false"}
+        t = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "sea_opt.cli", "fit", *paths, "--k-s-N-per-m",
+                        str(TRUTH.k_s), "--out", os.path.join(tmp, "fit.json"), "--quiet"],
+                       check=True, env=env)
+        return time.perf_counter() - t
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--coverage", type=int, default=0,
@@ -86,7 +111,12 @@ def main() -> None:
     print(f"data: {len(logs)} logs, {sum(g.samples for g in logs)} samples "
           f"({min(g.samples for g in logs)}-{max(g.samples for g in logs)} per log), "
           f"generated in {time.perf_counter() - t0:.1f} s")
-    settings = identify.FitSettings(k_s=TRUTH.k_s)
+    t = time.perf_counter()
+    t_cli = cli_cold(logs)
+    print(f"sea-opt fit from the command line (fresh process, no compilation cache, "
+          f"default: per-log delays and per-log fits): {t_cli:.2f} s end to end")
+    # the same model as the peer: one shared delay, no per-log refits
+    settings = identify.FitSettings(k_s=TRUTH.k_s, delays="shared", per_log_fits=False)
 
     t = time.perf_counter()
     cold = identify.fit(logs, (), settings)
@@ -106,6 +136,9 @@ def main() -> None:
     assert abs(h - dt / 2) < 1e-15
     t = time.perf_counter()
     peer, nfev, njev = scipy_peer(logs, start, h, v_eps)
+    t_peer_cold = time.perf_counter() - t
+    t = time.perf_counter()
+    peer, nfev, njev = scipy_peer(logs, start, h, v_eps)
     t_peer = time.perf_counter() - t
 
     print(f"\n{'parameter':14s} {'truth':>10s} {'sea-opt':>12s} {'err %':>7s} {'z':>6s} "
@@ -117,10 +150,11 @@ def main() -> None:
               f"{z:6.2f} {peer[i]:12.6g} {100 * (peer[i] / TRUE[i] - 1):7.3f}")
     print(f"\nsea-opt fit: {t_cold:.2f} s cold (with compilation), {t_warm:.2f} s warm; "
           f"{warm.diagnostics['lm_iterations']} LM iterations")
-    print(f"scipy least_squares (same simulator, finite-difference Jacobian): {t_peer:.2f} s, "
+    print(f"scipy least_squares (same simulator, finite-difference Jacobian): "
+          f"{t_peer_cold:.2f} s cold (with the simulator's compilation), {t_peer:.2f} s warm, "
           f"{nfev} residual evaluations, {njev} Jacobians")
     print(f"time ratio scipy / sea-opt (warm): {t_peer / t_warm:.1f}x; "
-          f"(cold): {t_peer / t_cold:.1f}x")
+          f"(cold): {t_peer_cold / t_cold:.1f}x")
     print(f"fit % per log: {', '.join(f'{g.fit_percent:.1f}' for g in warm.logs)}")
     assert cold.to_dict() == warm.to_dict()
 

@@ -174,3 +174,38 @@ def test_missing_output_folders(tmp_path, logs, capsys):
         assert code == 2 and flag in err and "does not exist" in err
     assert not (tmp_path / "nodir").exists()
 
+
+
+def _with_reference(path, out, factor):
+    """Copy a log with a `load_cell` column = F_l / factor (the spring reads factor x it)."""
+    lines = open(path).read().splitlines()
+    rows = [lines[0] + ",load_cell"] + [
+        f"{row},{float(row.rsplit(',', 1)[1]) / factor!r}" for row in lines[1:]]
+    out.write_text("\n".join(rows) + "\n")
+    return str(out)
+
+
+def test_reference_column_and_consistency_block(tmp_path, logs, capsys):
+    refd = [_with_reference(p, tmp_path / f"ref{i}.csv", 1.0) for i, p in enumerate(logs)]
+    out = tmp_path / "fit.json"
+    assert main(["fit", *refd, "--k-s-N-per-m", "20000", "--reference", "load_cell",
+                 "--out", str(out)]) == 0
+    report = json.loads(out.read_text())
+    assert {"per_log_fits", "parameters", "ringing", "warnings", "excluded"} <= set(
+        report["consistency"])
+    assert all(g["reference_agreement"]["agrees"] for g in report["logs"])
+    assert report["parameters"]["m_m"]["interval_basis"]
+    err = capsys.readouterr().err
+    assert "joint fit" in err  # progress is shown while it runs
+
+
+def test_bad_new_flags(tmp_path, logs, capsys):
+    _bad(["fit", *logs, "--k-s-N-per-m", "2e4", "--reference", "nosuch"], capsys, tmp_path,
+         "--reference nosuch", "step60.0.csv", "missing column 'nosuch'")
+    _bad(["fit", *logs, "--k-s-N-per-m", "2e4", "--delays", "each"], capsys, tmp_path,
+         "--delays")
+    # every log's spring reads twice its reference: nothing is left to fit
+    doubled = [_with_reference(p, tmp_path / f"d{i}.csv", 2.0) for i, p in enumerate(logs)]
+    _bad(["fit", *doubled, "--k-s-N-per-m", "2e4", "--reference", "load_cell",
+          "--exclude-inconsistent"], capsys, tmp_path, "--exclude-inconsistent",
+         "leaves no log to fit", "disagrees with the reference")

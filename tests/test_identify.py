@@ -151,9 +151,9 @@ def test_probe_finds_saturation_the_convex_stage_missed(trajectories, monkeypatc
     import dataclasses
     import math
 
-    from sea_opt import identify
+    from sea_opt.identify import fitting
 
-    original = identify.convex_start
+    original = fitting.convex_start
 
     def blind(*args, **kwargs):
         s = original(*args, **kwargs)
@@ -161,7 +161,7 @@ def test_probe_finds_saturation_the_convex_stage_missed(trajectories, monkeypatc
         theta[5] = theta[6] = math.inf
         return dataclasses.replace(s, theta=theta, saturating=False, saturated_samples=0)
 
-    monkeypatch.setattr(identify, "convex_start", blind)
+    monkeypatch.setattr(fitting, "convex_start", blind)
     logs = make_logs(trajectories, seed=7)  # three of the five steps saturate
     result = fit(logs, (), FitSettings(k_s=TRUTH.k_s))
     assert result.diagnostics["saturation_probe"].startswith("saturation found")

@@ -383,7 +383,7 @@ def fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog] = (),
     checks["rms"] = float(math.sqrt(lm.ssr / f.n_obs))
     checks["unit"] = UNITS[settings.units]["force"]
     checks["noise_std_estimate"] = float(math.sqrt(lm.ssr / max(f.n_obs - layout.n_q, 1)))
-    block = _consistency(f, outcomes, per_log, between, params)
+    block = C.summarize(outcomes, per_log, between, params, k_s, settings.units)
     block["excluded"] = [{"file": g.file, "reasons": r} for g, r in excluded]
     theta = cols[0, :8].copy()
     theta[D] = params["delay_s"].value if params["delay_s"].value is not None else theta[D]
@@ -561,76 +561,3 @@ def _outcomes(f: _Fitter, all_logs: Sequence[StepLog], cols: np.ndarray, sim: np
             reference=C.reference_agreement(g, f.settings.reference_tolerance),
             ringing_hz=C.ringing_frequency_hz(g)))
     return outcomes, residuals, commands
-
-
-def _consistency(f: _Fitter, outcomes: list[LogFit], per_log: list[dict], between: dict,
-                 params: dict) -> dict:
-    """The consistency block: per-log estimates, between-log summaries with a disagreement
-    flag per parameter, the ringing check, sampling gaps, offsets, reference agreement, and
-    the warnings they give."""
-    units = UNITS[f.settings.units]
-    warnings: list[str] = []
-    summary = {}
-    for name, re in between.items():
-        entry = dict(re)
-        if "mean" not in re:
-            entry["agree"] = None
-            entry["summary"] = "fewer than two logs determine it: agreement not checked"
-        elif re["agree"]:
-            entry["summary"] = (f"the logs agree (Cochran Q p = {re['p_value']:.3g})")
-        else:
-            entry["summary"] = (
-                f"the logs disagree: per-log values {re['min']:.4g} to {re['max']:.4g} "
-                f"{units[name]} ({100 * re['relative_spread']:.0f} % of the mean), up to "
-                f"{re['largest_deviation_sigma']:.1f} standard errors apart; between-log std "
-                f"{re['between_log_std']:.3g} {units[name]} (Q p = {re['p_value']:.2g})")
-            warnings.append(f"{name}: {entry['summary']}; its interval is the between-log one")
-        summary[name] = entry
-    ringing = _ringing(f, outcomes, params, warnings)
-    for g in outcomes:
-        name = g.file.rsplit("/", 1)[-1]
-        if g.sampling["at_step"]:
-            longest = max(x["length_s"] for x in g.sampling["at_step"])
-            g.flags.append("sampling gap at the step")
-            warnings.append(f"{name}: {1000 * longest:.1f} ms sampling gap at the step"
-                            + (f" (the logged step time is uncertain by "
-                               f"{1000 * g.sampling['step_time_uncertainty_s']:.1f} ms; its "
-                               f"delay may go below zero by as much)"
-                               if g.sampling["step_time_uncertainty_s"] else ""))
-        if g.offset_check["large"]:
-            g.flags.append("large offset")
-            warnings.append(f"{name}: sensor offset {g.offset:+.4g} {units['force']} is "
-                            f"{100 * g.offset_check['relative']:.0f} % of its step "
-                            f"({g.offset_check['step']:.4g} {units['force']})")
-        if g.reference is not None and not g.reference["agrees"]:
-            g.flags.append("disagrees with the reference")
-            warnings.append(f"{name}: the measured output disagrees with the reference: step "
-                            f"ratio {g.reference['step_ratio']:.3g}, rest levels differ by "
-                            f"{g.reference['rest_difference']:+.3g} {units['force']}")
-    return {"per_log_fits": per_log, "parameters": summary, "ringing": ringing,
-            "warnings": warnings}
-
-
-def _ringing(f: _Fitter, outcomes: list[LogFit], params: dict, warnings: list[str]) -> dict:
-    """The ringing seen in each fit log against the damped natural frequency of the fit."""
-    m, b = params["m_m"], params["b_m"]
-    if not m.identifiable:
-        return {"verdict": "not checked (m_m not identified)"}
-    model = C.model_frequency_hz(m.value, b.value if b.identifiable else 0.0, f.k_s)
-    seen = [g.ringing_hz for g in outcomes if g.role == "fit" and g.ringing_hz is not None]
-    out: dict = {"model_frequency_hz": model, "per_log_hz": [
-        {"file": g.file, "ringing_frequency_hz": g.ringing_hz} for g in outcomes]}
-    if model is None or not seen:
-        out["verdict"] = "not checked (no ringing seen in the fit logs, or overdamped fit)"
-        return out
-    data = float(np.median(seen))
-    ratio = data / model
-    out.update({"data_frequency_hz": data, "ratio": ratio,
-                "implied_m_m": f.k_s / (2 * math.pi * data) ** 2,
-                "agree": bool(abs(ratio - 1) <= C.RINGING_TOLERANCE)})
-    out["verdict"] = "agree" if out["agree"] else "disagree"
-    if not out["agree"]:
-        warnings.append(f"the fit logs ring at {data:.3g} Hz but sqrt(k_s/m_m) of the fit "
-                        f"gives {model:.3g} Hz (ratio {ratio:.2f}); the transient implies "
-                        f"m_m ~ {out['implied_m_m']:.4g} {UNITS[f.settings.units]['m_m']}")
-    return out

@@ -40,7 +40,7 @@ def main() -> None:
         print(name, amplitudes, {n: (v[0], v[1]) for n, v in out[name].items()},
               "ringing:", r.consistency["ringing"].get("verdict"), flush=True)
     for n in NAMES:
-        for k, (value, ci, agree) in ((k, out[k][n]) for k in out):
+        for k, (_value, ci, agree) in ((k, out[k][n]) for k in out):
             others = [out[o][n][0] for o in out if o != k and out[o][n][0] is not None]
             covers = ci is not None and all(ci[0] <= x <= ci[1] for x in others)
             print(f"{n:8s} set {k}: {'covers the others' if covers else 'does not cover'}"

@@ -86,8 +86,8 @@ def cli_cold(logs) -> float:
         paths = []
         for g in logs:
             path = os.path.join(tmp, g.file)
-            rows = "\n".join(f"{a!r},{b!r},{c!r}" for a, b, c in zip(g.t, g.F_m_cmd, g.F_l,
-                                                                       strict=True))
+            rows = "\n".join(f"{float(a)!r},{float(b)!r},{float(c)!r}"
+                             for a, b, c in zip(g.t, g.F_m_cmd, g.F_l, strict=True))
             with open(path, "w") as fh:
                 fh.write("t,F_m_cmd,F_l\n" + rows + "\n")
             paths.append(path)

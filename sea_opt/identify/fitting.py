@@ -45,9 +45,11 @@ NAMES = PARAMETERS + ("offset",)
 
 
 def _select(batch: LogArrays, rows: np.ndarray, active: np.ndarray) -> LogArrays:
-    """Rows of a batch (padding rows get weight 0), so every call has the same shape."""
-    out = jax.tree_util.tree_map(lambda a: a[jnp.asarray(rows)], batch)
-    return type(out)(**{**out.__dict__, "w": out.w * jnp.asarray(active, float)[:, None]})
+    """Rows of a batch (padding rows get weight 0), so every call has the same shape; the
+    indexing runs in NumPy (JAX indexing would compile a gather per field)."""
+    picked = {k: np.asarray(v)[rows] for k, v in batch.__dict__.items()}
+    picked["w"] = picked["w"] * np.asarray(active, float)[:, None]
+    return type(batch)(**{k: jnp.asarray(v) for k, v in picked.items()})
 
 
 def build_layout(values: np.ndarray, modes: Sequence[str], scale: np.ndarray,

@@ -195,8 +195,18 @@ def test_reference_column_and_consistency_block(tmp_path, logs, capsys):
         report["consistency"])
     assert all(g["reference_agreement"]["agrees"] for g in report["logs"])
     assert report["parameters"]["m_m"]["interval_basis"]
-    err = capsys.readouterr().err
-    assert "joint fit" in err  # progress is shown while it runs
+
+
+def test_fit_reports_its_stages(logs):
+    from sea_opt.identify import FitSettings, fit
+    from sea_opt.logs import load_logs
+
+    seen = []
+    fit(load_logs(logs), (), FitSettings(k_s=2e4), progress=seen.append)
+    stages = [m for m in seen if "iteration" not in m]
+    assert stages[0].startswith("compiling") and "per-log fits (consistency)" in stages
+    assert stages[-1] == "validation"
+    assert any(m.startswith("joint fit iteration") for m in seen)
 
 
 def test_bad_new_flags(tmp_path, logs, capsys):

@@ -184,10 +184,10 @@ def _saturation(f: _Fitter, start: ConvexStart, layout: Layout, lm: LMResult):
     """Decide whether the logs determine F_sat and V_sat. Without saturation in the convex
     stage: probe with a limit just below the largest commanded force (kept when a likelihood
     ratio > 13.8 says it explains the data). With saturation: profile the likelihood over
-    F_sat with the gain free (F_sat at 1.5x, 3x and no limit); when a larger or no limit fits
-    as well (ratio < 3.84), a step clipped at F_sat is a step scaled by a gain and F_sat is
-    only bounded; the same for V_sat (no back-EMF limit). Returns (saturating, v_sat_free,
-    layout, lm, diagnostics)."""
+    F_sat with the gain free (F_sat at 1.5x, 3x and no limit, stopping at the first point the
+    data reject: past the optimum the profile rises); when no limit fits as well (ratio <
+    3.84), a step clipped at F_sat is a step scaled by a gain and F_sat is only bounded; the
+    same for V_sat (no back-EMF limit). Returns (saturating, v_sat_free, layout, lm, diag)."""
     values = layout.columns(lm.q)
     diag: dict = {}
     saturating = start.saturating
@@ -223,8 +223,10 @@ def _saturation(f: _Fitter, start: ConvexStart, layout: Layout, lm: LMResult):
                         "likelihood_ratio": lr})
         if not math.isfinite(factor):
             best_alt = (lr, lay_p, lm_p)
+        elif lr >= LR_PROFILE:
+            break  # a larger limit is already rejected: the profile rises from here on
     diag["F_sat_profile"] = profile
-    if min(p["likelihood_ratio"] for p in profile) < LR_PROFILE:
+    if best_alt is not None and best_alt[0] < LR_PROFILE:
         diag["F_sat_confounded"] = ("a larger force limit (or none, with the gain free) fits "
                                     "as well: the clipped steps are indistinguishable from "
                                     "scaled ones")

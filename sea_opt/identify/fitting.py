@@ -136,12 +136,18 @@ class _Fitter:
                 {"per-log": "per-log", "shared": "shared", "none": "held"}[s.offsets]]
 
     def run(self, values: np.ndarray, modes: Sequence[str], label: str,
-            independent: bool = False) -> tuple[Layout, LMResult]:
+            independent: bool = False, decide_at: float | None = None,
+            stop_below: bool = True) -> tuple[Layout, LMResult]:
         lower, upper = self.bounds()
         layout = build_layout(values, modes, self.scale(values[0]), lower, upper, independent)
         lm = levenberg_marquardt(np.zeros(layout.n_q), layout, self.evaluator,
-                                 self.settings.max_iter, self.say, label)
+                                 self.settings.max_iter, self.say, label, decide_at,
+                                 stop_below)
         return layout, lm
+
+    def ssr_at(self, ssr_best: float, lr: float) -> float:
+        """The SSR whose likelihood ratio against ssr_best is lr."""
+        return ssr_best * math.exp(lr / self.n_obs)
 
     def lr(self, ssr_alt: float, ssr_best: float) -> float:
         return self.n_obs * math.log(max(ssr_alt, 1e-300) / max(ssr_best, 1e-300))
@@ -195,7 +201,9 @@ def _saturation(f: _Fitter, start: ConvexStart, layout: Layout, lm: LMResult):
         top = float(np.max(np.abs(np.concatenate([values[0, G] * g.F_m_cmd for g in f.logs]))))
         trial = values.copy()
         trial[:, FSAT], trial[:, VSAT] = 0.95 * top, 10.0 * start.peak_speed
-        lay_s, lm_s = f.run(trial, f.joint_modes(True), "saturation probe ")
+        # the probe need not converge once the data clearly reject it
+        lay_s, lm_s = f.run(trial, f.joint_modes(True), "saturation probe ",
+                            decide_at=f.ssr_at(lm.ssr, -LR_SATURATION), stop_below=False)
         lr = f.lr(lm.ssr, lm_s.ssr)
         if lr > LR_SATURATION:
             layout, lm, saturating = lay_s, lm_s, True
@@ -217,7 +225,11 @@ def _saturation(f: _Fitter, start: ConvexStart, layout: Layout, lm: LMResult):
             trial[:, VSAT] = INACTIVE
         modes = f.joint_modes(True, fsat="held",
                               vsat="held" if not math.isfinite(factor) else "shared")
-        lay_p, lm_p = f.run(trial, modes, f"F_sat profile x{factor:g} ")
+        # a profile point stops as soon as the test is settled; only the no-limit fit, which
+        # may become the reported model, runs to convergence
+        lay_p, lm_p = f.run(trial, modes, f"F_sat profile x{factor:g} ",
+                            decide_at=f.ssr_at(lm.ssr, LR_PROFILE),
+                            stop_below=math.isfinite(factor))
         lr = f.lr(lm_p.ssr, lm.ssr)
         profile.append({"F_sat": f_hat * factor if math.isfinite(factor) else None,
                         "likelihood_ratio": lr})
@@ -234,7 +246,8 @@ def _saturation(f: _Fitter, start: ConvexStart, layout: Layout, lm: LMResult):
         return False, False, layout, lm, diag
     trial = values.copy()
     trial[:, VSAT] = INACTIVE
-    lay_v, lm_v = f.run(trial, f.joint_modes(True, vsat="held"), "V_sat profile ")
+    lay_v, lm_v = f.run(trial, f.joint_modes(True, vsat="held"), "V_sat profile ",
+                        decide_at=f.ssr_at(lm.ssr, LR_PROFILE), stop_below=False)
     lr = f.lr(lm_v.ssr, lm.ssr)
     diag["V_sat_profile"] = {"likelihood_ratio_without_limit": lr}
     if lr < LR_PROFILE:

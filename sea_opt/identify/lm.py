@@ -150,10 +150,15 @@ class Evaluator:
 
 
 def levenberg_marquardt(q0: np.ndarray, layout: Layout, evaluator: Evaluator, max_iter: int,
-                        progress: Callable[[str], None] | None = None,
-                        label: str = "") -> LMResult:
+                        progress: Callable[[str], None] | None = None, label: str = "",
+                        decide_at: float | None = None, stop_below: bool = True) -> LMResult:
     """Minimize the summed squared simulation error; Levenberg-Marquardt with Marquardt's
-    diagonal scaling and projection onto the bounds, one damping per independent group."""
+    diagonal scaling and projection onto the bounds, one damping per independent group.
+
+    decide_at: a fit that only has to say on which side of this SSR its minimum lies (a
+    likelihood-ratio test) stops early: when its SSR falls below it (if stop_below), or when,
+    after 3 iterations, even 10x the Gauss-Newton prediction of the decrease still left can
+    not bring it below (the data reject this model clearly)."""
     log_group = layout.log_group()
     groups = np.unique(layout.group)
     members = {g: np.flatnonzero(layout.group == g) for g in groups}
@@ -206,5 +211,25 @@ def levenberg_marquardt(q0: np.ndarray, layout: Layout, evaluator: Evaluator, ma
         jtj, jtr, ssr_log = evaluator.normal_equations(layout, q)
         if progress is not None:
             progress(f"{label}iteration {it}: SSR {float(np.sum(ssr_log)):.6g}")
+        if decide_at is not None and _decided(jtj, jtr, float(np.sum(ssr_log)), decide_at,
+                                              it, stop_below):
+            break
     return LMResult(q=q, ssr=float(np.sum(ssr_log)), ssr_per_log=ssr_log, iterations=it,
                     converged=not active, jtj=jtj)
+
+
+def _decided(jtj: np.ndarray, jtr: np.ndarray, ssr: float, decide_at: float, it: int,
+             stop_below: bool) -> bool:
+    """Whether a likelihood-ratio test against SSR `decide_at` is settled (see
+    levenberg_marquardt)."""
+    if ssr < decide_at:
+        return stop_below
+    if it < 3:
+        return False
+    d = np.sqrt(np.maximum(np.diag(jtj), 1e-300))
+    try:
+        step = np.linalg.lstsq(jtj / np.outer(d, d), jtr / d, rcond=1e-12)[0]
+    except np.linalg.LinAlgError:
+        return False
+    predicted = float(np.dot(jtr / d, step))  # Gauss-Newton decrease of the SSR
+    return ssr - 10.0 * max(predicted, 0.0) > decide_at

@@ -21,6 +21,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from .hardware import Ballscrew, Gearbox, Motor, Spring, lump
+from .task import Drive, stack_profiles
+from .task_config import TaskData
 
 COMBO_FIELDS = ("m_m", "b_m", "F_sat", "V_sat", "F_cont", "mass")
 """Per-combo arrays, SI: kg, N s/m, N, m/s, N, kg (rotary: kg m², N m s/rad, N m, rad/s)."""
@@ -55,6 +57,8 @@ class DesignSpace:
     g1: np.ndarray
     g2: np.ndarray
     combo_arrays: dict[str, np.ndarray] = field(repr=False, default_factory=dict)
+    task: TaskData | None = field(repr=False, default=None)
+    """The study's [task] (per-pair drive figures and profiles), or None."""
 
     def __post_init__(self) -> None:
         if self.gain_mode not in ("targets", "grid"):
@@ -137,4 +141,9 @@ def device_arrays(space: DesignSpace, dtype=jnp.float64) -> dict[str, jax.Array]
     out["k_s"] = jnp.asarray(space.k_s, dtype=dtype)
     out["g1"] = jnp.asarray(space.g1, dtype=dtype)
     out["g2"] = jnp.asarray(space.g2, dtype=dtype)
+    if space.task is not None:  # the task's arrays travel with the grids (small: pairs x P x n)
+        out["task_drive"] = Drive(**{k: jnp.asarray(v, dtype=dtype)
+                                     for k, v in space.task.drive.items()})
+        out["task_profiles"] = stack_profiles(list(space.task.profiles), dtype=dtype)
+        out["task_quadrant"] = jnp.asarray(space.task.quadrant_efficiency)
     return out

@@ -29,7 +29,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import catalog, constraints, model, pareto, space
+from . import catalog, constraints, model, pareto, space, task_config
+from . import task as task_eval
 from ._types import TWO_PI
 from .errors import ConfigError, UserError
 from .hardware import Gearbox, Plant, Spring
@@ -67,7 +68,8 @@ class Setup:
     @property
     def constraint_names(self) -> tuple[str, ...]:
         extra = ("sampled_loop_stability",) if self.controller is not None else ()
-        return CONSTRAINT_NAMES + extra
+        tasks = task_config.TASK_CONSTRAINTS if self.space.task is not None else ()
+        return CONSTRAINT_NAMES + extra + tasks
 
 
 def design_space_hash(ds: space.DesignSpace, peak_current_A: float | None = None) -> str:
@@ -79,6 +81,8 @@ def design_space_hash(ds: space.DesignSpace, peak_current_A: float | None = None
     for axis in (ds.k_s, ds.g1, ds.g2):
         h.update(np.ascontiguousarray(axis, dtype=np.float64).tobytes())
     h.update(ds.gain_mode.encode())
+    if ds.task is not None:
+        h.update(ds.task.digest())
     if peak_current_A is not None:
         h.update(f"peak_current_A={float(peak_current_A)!r}".encode())
     return h.hexdigest()
@@ -133,6 +137,7 @@ def setup(config: dict, path: Path) -> Setup:
         motors = {n: cap_peak_current(motors[n], c["parts"]["peak_current_A"]) for n in chosen}
     sp, r, t = c["spring"], c["requirements"], c["transmission"]
     combos = []
+    task_fields = []  # per pair, with a [task] section (sea_opt.task_config)
     if rotary:
         boxes = catalog.load_gearboxes()
         if t["gearboxes_csv"]:
@@ -151,6 +156,10 @@ def setup(config: dict, path: Path) -> Setup:
                               inertia_kg_m2=gb.input_inertia_kg_m2, mass_kg=gb.mass_kg,
                               viscous_friction_N_m_s_per_rad=t["viscous_friction_N_m_s_per_rad"])
                 combos.append(space.make_combo(motors[mname].motor, box, spring, 0.0, None))
+                if "task" in c:
+                    task_fields.append(task_config.drive_fields(
+                        motors[mname], box, c["task"], math.radians(sp["max_deflection_deg"]),
+                        path))
         k_lo, k_hi = sp["k_s_min_N_m_per_rad"], sp["k_s_max_N_m_per_rad"]
         travel = math.radians(sp["max_deflection_deg"])
         req = model.Requirements(force_required=r["torque_required_N_m"],
@@ -196,8 +205,13 @@ def setup(config: dict, path: Path) -> Setup:
     else:
         g1 = np.array(g["K_p"], dtype=np.float64)
         g2 = np.array(g["K_d_s"], dtype=np.float64)
+    task = None
+    if "task" in c:
+        task = task_config.TaskData(drive=task_config.drive_table(task_fields),
+                                    profiles=tuple(task_config.profiles(c["task"], path)),
+                                    quadrant_efficiency=c["task"]["quadrant_efficiency"])
     ds = space.DesignSpace(combos=tuple(combos), k_s=space.log_grid(k_lo, k_hi, sp["k_s_count"]),
-                           gain_mode=g["mode"], g1=g1, g2=g2)
+                           gain_mode=g["mode"], g1=g1, g2=g2, task=task)
     controller = None
     if c["controller"]["sample_rate_hz"] is not None:
         try:
@@ -258,6 +272,11 @@ def candidate(index, arrays: dict, shape: tuple[int, int, int, int], targets: bo
         "closed_loop_bandwidth": m.cl_bandwidth / TWO_PI, "dynamic_range": dyn,
         "continuous_force": p["F_cont"],
     }
+    if "task_drive" in arrays:  # static: the study has a [task] section (sea_opt.task)
+        tg, tobj, _ = task_eval.evaluate_one(arrays["task_drive"].take(ic), k_s,
+                                             arrays["task_profiles"], arrays["task_quadrant"])
+        g = jnp.concatenate([g, tg])
+        objectives.update(tobj)
     return metrics, g, status, objectives
 
 
@@ -440,7 +459,10 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
     n = ds.size
     sharding = batching.batch_sharding(devices)
     n_dev = batching.device_count(sharding)
-    chunk = batching.plan_chunk(s.config["outputs"]["chunk_size"], max(n, 1), n_dev)
+    requested = s.config["outputs"]["chunk_size"]
+    if ds.task is not None:  # a task candidate holds P x n samples: bound the chunk's memory
+        requested = min(requested, ds.task.max_chunk)
+    chunk = batching.plan_chunk(requested, max(n, 1), n_dev)
     kernel = _batched_kernel(ds.shape, ds.gain_mode == "targets", s.objectives, s.controller)
     arrays = batching.replicate(space.device_arrays(ds), sharding)
     stride = max(1, math.ceil(n / s.config["outputs"]["plot_sample"]))
@@ -988,6 +1010,11 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                                                   encoding="utf-8")
         if want_parquet:
             _write_parquet(tmp / "candidates.parquet", s, res)
+        task_block = task_results = None
+        if s.space.task is not None:  # the [task] outputs (sea_opt.task_study)
+            from . import task_study
+
+            task_results, task_block = task_study.write(tmp, s, chosen)
         plots = []
         if o["plots"]:
             from .plots import study as plots_study
@@ -997,6 +1024,10 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             else:
                 plots = plots_study.draw_all(tmp, s, res, intervals, chosen, curves,
                                              front_f=refined.grid_f, refined_f=refined.f)
+            if task_results is not None:
+                from .plots import task as plots_task
+
+                plots += plots_task.draw_all(tmp, task_results)
             if vr is not None:
                 from . import verify
 
@@ -1063,6 +1094,8 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                         "total_s": t_end - t_start, "peak_rss_mib_after_post": rss_post,
                         "peak_rss_mib_after_plots": _rss()},
         }
+        if task_block is not None:
+            summary["task"] = task_block
         (tmp / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n",
                                           encoding="utf-8")
     ck.path.unlink(missing_ok=True)

@@ -15,6 +15,8 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
+from .task_config import TASK_OBJECTIVES, task_keys
+from .task_config import check as check_task
 
 REQUIRED = object()
 
@@ -72,6 +74,7 @@ OBJECTIVES = {
     "continuous_force": ("max", "N", "continuous motor torque through the transmission"),
 }
 """Objective name → (sense, unit, meaning). Rotary units: kg m², Hz, N m/rad, N m, -, N m."""
+OBJECTIVES.update(TASK_OBJECTIVES)
 
 COMMON = {
     "study": {
@@ -397,6 +400,7 @@ def schema(actuator: str) -> dict[str, dict[str, Key]]:
         out.setdefault(section, {}).update(keys)
     out["verify"] = verify_keys(actuator == "rotary")
     out["refine"] = dict(REFINE_KEYS)
+    out["task"] = task_keys(Key, REQUIRED, NUM)
     return out
 
 
@@ -421,6 +425,8 @@ def resolve(config: dict, path: Path) -> dict:
                           f"{', '.join(spec)}")
     out: dict[str, dict] = {}
     for section, keys in spec.items():
+        if section == "task" and section not in config:
+            continue  # optional section: absent from the resolved config when not given
         given = config.get(section, {})
         if not isinstance(given, dict):
             raise ConfigError(f"{path}: [{section}] must be a table")
@@ -491,6 +497,11 @@ def _cross_checks(c: dict, path: Path, actuator: str) -> None:
         if total > 4:
             raise ConfigError(f"{path}: objectives.names and verify.objectives hold {total} "
                               f"objectives together; at most 4")
+    if "task" in c:
+        check_task(c, path)
+    needs_task = [n for n in c["objectives"]["names"] if n in TASK_OBJECTIVES]
+    if needs_task and "task" not in c:
+        raise ConfigError(f"{path}: objective(s) {', '.join(needs_task)} need a [task] section")
     res = "sensor_resolution_mm" if actuator == "linear" else "sensor_resolution_deg"
     if "dynamic_range" in c["objectives"]["names"] and r[res] <= 0:
         raise ConfigError(f"{path}: objective dynamic_range needs requirements.{res} > 0")

@@ -39,23 +39,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from ._types import Array
+from .task_config import TASK_CONSTRAINTS, TASK_OBJECTIVES
 from .task_profile import Profile
 
-TASK_CONSTRAINTS = ("task_peak_torque", "task_voltage", "task_thermal",
-                    "task_spring_deflection")
-"""Margins the [task] section adds, in the order the sweep lists them."""
-
-TASK_OBJECTIVES = {
-    "task_energy_per_cycle": ("min", "J", "electrical energy per cycle, regeneration "
-                              "allowed (mean over the task's profiles)"),
-    "task_energy_per_cycle_no_regen": ("min", "J", "electrical energy per cycle drawn from "
-                                       "the supply, none returned (mean over the profiles)"),
-    "task_peak_electrical_power": ("min", "W", "largest electrical power drawn (worst "
-                                   "profile)"),
-    "task_rms_current": ("min", "A", "RMS motor current over a cycle (worst profile)"),
-}
-"""Objectives the [task] section makes available: name → (sense, unit, meaning)."""
-
+__all__ = ["TASK_CONSTRAINTS", "TASK_OBJECTIVES", "Drive", "Profiles", "evaluate",
+           "evaluate_one", "stack_profiles", "trajectories"]
 
 @jax.tree_util.register_dataclass
 @dataclass(frozen=True)
@@ -131,22 +119,20 @@ def periodic_first_order(x: Array, period: Array, time_constant: Array) -> Array
 
 
 def trajectories(d: Drive, k_s: Array, angle, velocity, acceleration, torque, torque_rate,
-                 torque_accel, quadrant_efficiency: bool = True) -> dict[str, Array]:
+                 torque_accel, quadrant_efficiency: bool | Array = True) -> dict[str, Array]:
     """Time series of ONE candidate (scalar Drive fields, k_s [N m/rad]) on ONE profile
     (arrays of n samples): motor angle, speed, acceleration, torque, current, voltage,
-    copper loss and electrical power, and the spring deflection (SI)."""
+    copper loss and electrical power, and the spring deflection (SI).
+    `quadrant_efficiency` (bool, may be a traced 0-d array) picks the load model."""
     c = 1.0 / k_s
     n_ = d.ratio
     deflection = c * torque
     theta_m = n_ * (angle + deflection)
     omega_m = n_ * (velocity + c * torque_rate)
     alpha_m = n_ * (acceleration + c * torque_accel)
-    if quadrant_efficiency:  # static choice of model, not a traced value
-        driving = torque * omega_m >= 0
-        load = (torque / n_) * jnp.where(driving, 1.0 / d.efficiency_forward,
-                                         d.efficiency_backward)
-    else:
-        load = torque / (n_ * d.efficiency_forward)
+    backdriven = jnp.logical_and(quadrant_efficiency, torque * omega_m < 0)
+    load = (torque / n_) * jnp.where(backdriven, d.efficiency_backward,
+                                     1.0 / d.efficiency_forward)
     tau_m = d.inertia * alpha_m + d.viscous * omega_m + d.coulomb * jnp.sign(omega_m) + load
     current = tau_m / d.torque_constant
     copper = d.resistance * current * current
@@ -234,18 +220,9 @@ def evaluate_one(d: Drive, k_s: Array, prof: Profiles, quadrant_efficiency: bool
 
 def evaluate(d: Drive, k_s: Array, prof: Profiles, quadrant_efficiency: bool = True):
     """Batched `evaluate_one`: Drive fields and k_s with the candidate axis first."""
-    return _evaluate_batched(d, k_s, prof, quadrant_efficiency)
+    return _evaluate_batched(d, k_s, prof, jnp.asarray(quadrant_efficiency))
 
 
 @jax.jit
-def _evaluate_quadrant(d, k_s, prof):
-    return jax.vmap(evaluate_one, in_axes=(0, 0, None, None))(d, k_s, prof, True)
-
-
-@jax.jit
-def _evaluate_constant(d, k_s, prof):
-    return jax.vmap(evaluate_one, in_axes=(0, 0, None, None))(d, k_s, prof, False)
-
-
-def _evaluate_batched(d, k_s, prof, quadrant_efficiency: bool):
-    return (_evaluate_quadrant if quadrant_efficiency else _evaluate_constant)(d, k_s, prof)
+def _evaluate_batched(d, k_s, prof, quadrant):
+    return jax.vmap(evaluate_one, in_axes=(0, 0, None, None))(d, k_s, prof, quadrant)

@@ -41,10 +41,12 @@ def spectral_derivative_matrix(n: int, period_s: float) -> np.ndarray:
 
 def thermal_filter_matrix(n: int, period_s: float, time_constant_s: float) -> np.ndarray:
     """H (n × n): H @ p is sea_opt.task.periodic_first_order(p) (negative entries → 0)."""
+    import jax
     import jax.numpy as jnp
 
-    cols = np.asarray(periodic_first_order(jnp.asarray(np.eye(n)), jnp.asarray(period_s),
-                                           jnp.asarray(time_constant_s)))
+    one = jax.vmap(periodic_first_order, in_axes=(0, None, None))
+    cols = np.asarray(one(jnp.asarray(np.eye(n)), jnp.asarray(period_s),
+                          jnp.asarray(time_constant_s)))
     return np.maximum(cols.T, 0.0)
 
 

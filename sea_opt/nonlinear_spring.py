@@ -108,14 +108,15 @@ def _pieces(d: Drive, prof: Profiles, knots: np.ndarray, linear: bool):
         d2 = dm @ d1
         omega_m = n_ * (om + d1)
         alpha_m = n_ * (al + d2)
-        tau_m = g["inertia"] * alpha_m + g["viscous"] * omega_m + tq / (n_ * g["efficiency_forward"])
+        load = tq / (n_ * g["efficiency_forward"])
+        tau_m = g["inertia"] * alpha_m + g["viscous"] * omega_m + load
         r = g["resistance"] / g["torque_constant"] ** 2
         # τ_m ω_m = J α_m ω_m + b ω_m² + τ_l ω_m/(N η): J α_m ω_m is affine in φ (D skew).
         j_n2 = g["inertia"] * n_ * n_
         inertial = j_n2 * (al @ om + al @ d1 + om @ d2)
-        load = (tq @ (om + d1)) / g["efficiency_forward"]
-        energy = (period / n) * (r * cp.sum_squares(tau_m) + g["viscous"] * cp.sum_squares(omega_m)
-                                 + inertial + load)
+        load_power = (tq @ (om + d1)) / g["efficiency_forward"]
+        energy = (period / n) * (r * cp.sum_squares(tau_m)
+                                 + g["viscous"] * cp.sum_squares(omega_m) + inertial + load_power)
         out.append({"tau_m": tau_m, "omega_m": omega_m, "delta": delta, "energy": energy,
                     "period": period, "n": n})
     return phi, out, g

@@ -87,7 +87,8 @@ def task_keys(Key, REQUIRED, NUM) -> dict:
                        "resample each profile to this many samples per cycle (periodic "
                        "interpolation, exact derivatives); 0: use the rows as given"),
         "bus_voltage_V": Key(NUM, None, opt_pos, "a positive number",
-                             "supply voltage [V] (default: each motor's nominal voltage)"),
+                             "supply voltage [V] (default: parts.bus_voltage_V, else each "
+                             "motor's nominal voltage)"),
         "current_limit_A": Key(NUM, None, opt_pos, "a positive number",
                                "drive current limit [A] (default: peak torque / K_t)"),
         "coulomb_friction_N_m": Key(NUM, 0.0, lambda v: math.isfinite(v) and v >= 0,
@@ -95,7 +96,8 @@ def task_keys(Key, REQUIRED, NUM) -> dict:
                                     "shaft [N m]"),
         "back_drive_efficiency": Key(NUM, None, lambda v: v is None or 0 < v <= 1,
                                      "a number in (0, 1]", "transmission efficiency when the "
-                                     "load drives the motor (default: the forward efficiency)"),
+                                     "load drives the motor (default: the gearbox's back-drive "
+                                     "efficiency, else its forward efficiency)"),
         "quadrant_efficiency": Key((bool,), True, None, "true or false",
                                    "efficiency by power-flow direction (false: load torque "
                                    "divided by the forward efficiency everywhere)"),
@@ -148,15 +150,23 @@ def resistance(cm, t: dict, path: Path) -> float:
     return _motor_figure(cm, None, t["resistance_ohm"], "resistance_ohm", path)
 
 
-def drive_fields(cm, box, t: dict, travel_rad: float, path: Path) -> dict[str, float]:
-    """Drive fields (sea_opt.task.Drive, SI) of one (catalog motor, Gearbox) pair."""
+def drive_fields(cm, box, t: dict, travel_rad: float, path: Path,
+                 parts_bus_voltage_V: float | None = None) -> dict[str, float]:
+    """Drive fields (sea_opt.task.Drive, SI) of one (catalog motor, Gearbox) pair.
+
+    Bus voltage: task.bus_voltage_V, else parts.bus_voltage_V, else the motor's nominal
+    voltage. Back-drive efficiency: task.back_drive_efficiency, else the gearbox's, else its
+    forward efficiency."""
     m = cm.motor
     n = box.ratio
     r_th = _motor_figure(cm, cm.thermal_resistance_K_per_W, t["thermal_resistance_K_per_W"],
                          "thermal_resistance_K_per_W", path)
-    tau_w = _motor_figure(cm, getattr(cm, "winding_time_constant_s", None),
+    tau_w = _motor_figure(cm, cm.winding_thermal_time_constant_s,
                           t["winding_time_constant_s"], "winding_time_constant_s", path)
     back = t["back_drive_efficiency"]
+    if back is None:
+        back = box.backdrive_efficiency
+    bus = t["bus_voltage_V"] if t["bus_voltage_V"] is not None else parts_bus_voltage_V
     return {
         "ratio": n, "efficiency_forward": box.efficiency,
         "efficiency_backward": box.efficiency if back is None else back,
@@ -164,8 +174,7 @@ def drive_fields(cm, box, t: dict, travel_rad: float, path: Path) -> dict[str, f
         "viscous": m.viscous_friction_N_m_s_per_rad + box.viscous_friction_N_m_s_per_rad / n**2,
         "coulomb": t["coulomb_friction_N_m"], "torque_constant": m.torque_constant_N_m_per_A,
         "resistance": resistance(cm, t, path),
-        "bus_voltage": t["bus_voltage_V"] if t["bus_voltage_V"] is not None
-        else cm.nominal_voltage_V,
+        "bus_voltage": bus if bus is not None else cm.nominal_voltage_V,
         "current_limit": t["current_limit_A"] if t["current_limit_A"] is not None
         else m.peak_torque_N_m / m.torque_constant_N_m_per_A,
         "peak_torque": m.peak_torque_N_m, "thermal_resistance": r_th,

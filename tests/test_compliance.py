@@ -106,3 +106,17 @@ def test_nonlinear_spring_spends_no_more_than_the_best_linear_spring():
     # (same model; its thermal limit is not the binding one here).
     opt = compliance.optimal_one(d, prof, 20.0, 2e4)
     assert lin.energy_J == pytest.approx(float(opt.energy_opt), rel=1e-6)
+
+
+def test_sweep_margins_and_objectives_carry_the_task(shipped):
+    s, d, prof, *_ = shipped
+    names = s.constraint_names
+    assert names[-4:] == task.TASK_CONSTRAINTS
+    rng = np.random.default_rng(7)
+    index = np.sort(rng.choice(s.space.size, 16, replace=False))
+    _, margins, _ = sweep.evaluate_indices(s, index)
+    ic, ik, _, _ = s.space.unravel(index)
+    want, _, _ = task.evaluate(d.take(jnp.asarray(ic)), jnp.asarray(s.space.k_s[ik]), prof,
+                               s.space.task.quadrant_efficiency)
+    # The sweep's kernel calls the same one-candidate task kernel: identical up to rounding.
+    np.testing.assert_allclose(margins[:, -4:], np.asarray(want), rtol=1e-12, atol=1e-15)

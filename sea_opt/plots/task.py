@@ -4,7 +4,8 @@
   each profile, over the motor's envelope (voltage line and torque limit, four quadrants).
 - task_energy_vs_k_s.png: energy per cycle against k_s for the chosen designs' pairs, the
   compliance model and the full task model, the energy-optimal k_s marked (closed form and
-  with the limits), the k_s where every task limit holds drawn solid.
+  with the task limits), the k_s where every task limit holds drawn solid, and the chosen
+  designs (whose k_s the paper's constraints also bound).
 - task_nonlinear_spring.png: torque against deflection of the energy-minimal nonlinear spring
   and of the best linear spring of the same problem.
 """
@@ -45,12 +46,19 @@ def torque_speed_figure(path: Path, demand: list[dict]) -> None:
     plt.close(fig)
 
 
-def energy_figure(path: Path, curves: dict, rows: list[dict], names: list[str]) -> None:
+def energy_figure(path: Path, curves: dict, rows: list[dict], names: list[str],
+                  chosen: list[dict] = ()) -> None:
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
     k = curves["k_s"]
     for j, c in enumerate(curves["pairs"]):
         col = COLORS[j % len(COLORS)]
         r = rows[c["pair"]]
+        for d in chosen:
+            if (d["motor"], d["transmission"]) == (r["motor"], r["transmission"]):
+                e = np.interp(np.log(d["k_s"]), np.log(k), c["full"])
+                ax.plot(d["k_s"], e, "D", ms=6, mfc="none", color=col)
+                ax.annotate(d["label"], (d["k_s"], e), fontsize=6, xytext=(4, 4),
+                            textcoords="offset points")
         ax.plot(k, c["reduced"], color=col, lw=0.8, ls=":")
         full = np.where(c["ok"], c["full"], np.nan)
         ax.plot(k, c["full"], color=col, lw=0.6, alpha=0.4)
@@ -63,11 +71,12 @@ def energy_figure(path: Path, curves: dict, rows: list[dict], names: list[str]) 
     ax.set_xlabel("spring stiffness k_s [N m/rad]")
     ax.set_ylabel("energy per cycle [J] (mean over the profiles)")
     ax.set_title("dotted: compliance model; solid: full model where every task limit holds\n"
-                 "o: unconstrained optimum, *: optimum under the limits", fontsize=8)
-    lo = min(np.nanmin(c["reduced"]) for c in curves["pairs"]) if curves["pairs"] else 0
-    ax.set_ylim(bottom=min(0.0, lo) if lo < 0 else 0.0,
-                top=3 * max(r["energy_free_J"] for r in rows if np.isfinite(r["energy_free_J"]))
-                if rows else None)
+                 "o: unconstrained optimum, *: optimum under the task limits, "
+                 "diamond: chosen design", fontsize=8)
+    held = [c["full"][c["ok"]] for c in curves["pairs"] if c["ok"].any()]
+    top = 1.6 * max(float(np.max(h)) for h in held) if held else None
+    lo = min(float(np.nanmin(c["reduced"])) for c in curves["pairs"])
+    ax.set_ylim(bottom=min(0.0, lo), top=top)
     ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -103,7 +112,7 @@ def draw_all(out: Path, r) -> list[str]:
     if r.curves["pairs"]:
         names = [f"{r.pairs[c['pair']]['motor']}, {r.pairs[c['pair']]['transmission']}"
                  for c in r.curves["pairs"]]
-        energy_figure(out / "task_energy_vs_k_s.png", r.curves, r.pairs, names)
+        energy_figure(out / "task_energy_vs_k_s.png", r.curves, r.pairs, names, r.demand)
         files.append("task_energy_vs_k_s.png")
     if r.spring is not None and r.spring["nonlinear"].status.startswith("optimal"):
         spring_figure(out / "task_nonlinear_spring.png", r.spring)

@@ -201,7 +201,7 @@ def run(path: Path) -> dict:
                "points_where_the_fuller_model_changes_the_verdict": [
                    {"N": float(n[i]), "K": str(k[i]), "peer": bool(peer["feasible"][i]),
                     "fuller": bool(fuller["feasible"][i])} for i in changed]}
-    with atomic_directory(c["out"]) as tmp:
+    with atomic_directory(c["out"], "seasize-case", "peer-case", "case.out") as tmp:
         (tmp / "points_peer_model.csv").write_text(_table(peer), encoding="utf-8")
         (tmp / "points_fuller_model.csv").write_text(_table(fuller), encoding="utf-8")
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n",

@@ -9,7 +9,10 @@ Work: N candidates (random ratio, k_s, motor and thermal figures) × one 1,000-s
 sea_opt.task.evaluate: motion, torque with efficiency by quadrant and Coulomb friction,
 current, voltage, power, energy with and without regeneration, the thermal node's periodic
 steady state (FFT), peaks and RMS, the four margins. NumPy: the same formulas on (chunk × n)
-arrays in float32, timed on a slice of the candidates. Rates in candidate-samples per second.
+arrays in float32, timed on a slice of the candidates. Rates in candidate-samples per second of
+wall time, and per CPU-second used by the process (on a shared machine the wall rate
+understates what the cores deliver; on an idle 2-core machine wall ≈ 2 CPU-seconds per
+second when XLA keeps both busy).
 """
 
 from __future__ import annotations
@@ -94,25 +97,28 @@ def time_jax(d, k, prof, chunk: int, repeats: int) -> tuple[float, dict]:
     jax.block_until_ready(task.evaluate(*parts[0], prof))  # compile
     if n % chunk:
         jax.block_until_ready(task.evaluate(*parts[-1], prof))
-    best = math.inf
+    best = cpu = math.inf
     for _ in range(repeats):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         outs = [task.evaluate(dd, kk, prof) for dd, kk in parts]
         jax.block_until_ready(outs)
-        best = min(best, time.perf_counter() - t0)
-    return best, outs[0]
+        wall = time.perf_counter() - t0
+        if wall < best:
+            best, cpu = wall, time.process_time() - c0
+    return best, cpu, outs[0]
 
 
 def bench_eval(n: int, samples: int, chunk: int, numpy_n: int) -> None:
     p = profile(samples)
     prof = task.stack_profiles([p], dtype=jnp.float32)
     d, k = drives(n)
-    t_jax, first = time_jax(d, k, prof, chunk, 3)
+    t_jax, cpu_jax, first = time_jax(d, k, prof, chunk, 3)
     m = min(numpy_n, n)
     sub = {f: v[:m] for f, v in d.items()}
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     ref = numpy_task(sub, k[:m], p)
     t_np = (time.perf_counter() - t0) * n / m
+    cpu_np = (time.process_time() - c0) * n / m
     rate_jax, rate_np = n * samples / t_jax, n * samples / t_np
     m2 = min(m, first[0].shape[0])
     e_jax = np.asarray(first[2]["energy_regen"])[:m2, 0]
@@ -120,8 +126,10 @@ def bench_eval(n: int, samples: int, chunk: int, numpy_n: int) -> None:
     agree = np.mean((np.asarray(first[0])[:m2] <= 0) == (ref["margins"][:m2] <= 0))
     print(f"task evaluation, {n} candidates x {samples} samples, float32, "
           f"{jax.device_count()} device(s) ({jax.devices()[0].platform}):")
-    print(f"  JAX   {t_jax:8.3f} s  {rate_jax:.3g} candidate-samples/s (chunk {chunk})")
-    print(f"  NumPy {t_np:8.3f} s  {rate_np:.3g} candidate-samples/s (timed on {m})")
+    print(f"  JAX   {t_jax:8.3f} s  {rate_jax:.3g} candidate-samples/s (chunk {chunk}); "
+          f"{n * samples / cpu_jax:.3g} per CPU-second")
+    print(f"  NumPy {t_np:8.3f} s  {rate_np:.3g} candidate-samples/s (timed on {m}); "
+          f"{n * samples / cpu_np:.3g} per CPU-second")
     print(f"  ratio {rate_jax / rate_np:.1f}x; energy max rel. difference {rel:.2g}; "
           f"margin verdicts agree on {100 * agree:.3f} % of {m2}")
 
@@ -156,7 +164,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--candidates", type=int, default=100_000)
     ap.add_argument("--samples", type=int, default=1000)
-    ap.add_argument("--chunk", type=int, default=8192)
+    ap.add_argument("--chunk", type=int, default=4096)
     ap.add_argument("--numpy-candidates", type=int, default=10_000)
     ap.add_argument("--pairs", type=int, default=1000)
     ap.add_argument("--cvxpy-pairs", type=int, default=20)

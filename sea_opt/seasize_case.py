@@ -54,8 +54,17 @@ def load(path: Path) -> dict:
             raise UserError(f"{path}: case.{key} is required")
         return base / case[key]
 
-    peer = tomllib.loads(rel("case_toml").read_text(encoding="utf-8"))
-    motor = tomllib.loads(rel("motor_toml").read_text(encoding="utf-8"))["motor"]
+    def toml(key):
+        f = rel(key)
+        try:
+            return tomllib.loads(f.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+            raise UserError(f"{path}: case.{key} {f}: cannot read it ({exc})") from None
+
+    peer = toml("case_toml")
+    motor = toml("motor_toml").get("motor")
+    if not isinstance(motor, dict):
+        raise UserError(f"{path}: case.motor_toml has no [motor] table")
     header, rows = read_csv_table(rel("actuators_csv"))
     row = next((dict(zip(header, r, strict=True)) for r in rows
                 if r[header.index("NAME")] == motor["NAME"]), None)
@@ -183,6 +192,30 @@ def _table(rows: dict[str, np.ndarray]) -> str:
     return csv_text(cols)
 
 
+def _readme(summary: dict) -> str:
+    r = summary["feasible_gear_ratio_rigid"]
+    k = summary["feasible_gear_ratio_at_selected_K"]
+
+    def span(x):
+        return ", ".join(f"{a:.1f}-{b:.1f}" for a, b in x["feasible_N"]) or "none"
+
+    changed = summary["points_where_the_fuller_model_changes_the_verdict"]
+    return (
+        "# seasize peer case (written by `python -m sea_opt.seasize_case`)\n\n"
+        f"Motor {summary['motor']}; the peer's example profile as given. Models and limits: "
+        "docs/task.md (section \"The peer case\").\n\n"
+        "- points_peer_model.csv: each listed (N, K) point under the peer's options (rotor "
+        "inertia only, efficiency 1, no friction; K = inf rigid): motor torque RMS and peak "
+        "[N m], speed peak [rad/s], mechanical power peak [W], and the peer's four checks.\n"
+        "- points_fuller_model.csv: the same points with Coulomb friction, copper loss, the "
+        "bus voltage line, the current limit and the thermal node.\n"
+        "- summary.json: limits, feasible gear-ratio ranges, verdict changes.\n\n"
+        f"Feasible N over the peer's scan, rigid: peer {span(r['peer'])}, fuller "
+        f"{span(r['fuller'])}; at K = {k['peer']['K_N_m_per_rad']} N m/rad: peer "
+        f"{span(k['peer'])}, fuller {span(k['fuller'])}. Listed points whose verdict the "
+        f"fuller model changes: {len(changed)}.\n")
+
+
 def run(path: Path) -> dict:
     """Compute the case and write its results folder (atomically)."""
     jax.config.update("jax_enable_x64", True)
@@ -206,6 +239,7 @@ def run(path: Path) -> dict:
         (tmp / "points_fuller_model.csv").write_text(_table(fuller), encoding="utf-8")
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n",
                                           encoding="utf-8")
+        (tmp / "README.md").write_text(_readme(summary), encoding="utf-8")
     return summary
 
 

@@ -101,7 +101,10 @@ def limit_terms(d: Drive, prof: Profiles) -> dict[str, Array]:
         "torque_limit": jnp.minimum(d.peak_torque, kt * d.current_limit),
         "voltage_a": r * a / kt + kt * t["W0"], "voltage_b": r * b / kt + kt * t["W1"],
         "q0": scale * h_aa - (d.winding_max_C - d.ambient_C), "q1": 2 * scale * h_ab,
-        "q2": jnp.maximum(scale * h_bb, 0.0),  # ≥ 0 up to rounding (a non-negative kernel)
+        # The sampled thermal kernel is positive for τ_w above about a fifth of the period
+        # (catalog motors: tens of seconds against a 1 s stride); a negative q2 elsewhere is
+        # clipped to 0, which only tightens the limit and keeps it convex.
+        "q2": jnp.maximum(scale * h_bb, 0.0),
     }
 
 

@@ -149,3 +149,16 @@ def test_task_config_errors(tmp_path):
     typo = {**cfg, "task": {**cfg["task"], "body_mass": 70}}
     with pytest.raises(ConfigError, match="task.body_mass"):
         sweep.setup(typo, study)
+
+
+def test_bad_task_input_exits_2_and_writes_nothing(tmp_path, capsys):
+    from sea_opt.cli import main
+
+    out = tmp_path / "out"
+    rc = main(["run", str(ROOT / "studies/ankle-prosthesis.toml"), "--out", str(out), "--quiet",
+               "--set", 'task.torque_column="ankle_moment"'])
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "task.torque_column 'ankle_moment' must end in one of" in err
+    assert "fukuchi2018_overground_slow.csv" in err and "Traceback" not in err
+    assert not out.exists()

@@ -29,7 +29,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import catalog, constraints, model, pareto, space, spring_mass, transmission
+from . import catalog, constraints, model, pareto, space, spring_mass, task_config, transmission
+from . import task as task_eval
 from ._types import TWO_PI
 from .errors import ConfigError, UserError
 from .hardware import Gearbox, Plant, Spring, motor_envelope
@@ -70,7 +71,8 @@ class Setup:
     @property
     def constraint_names(self) -> tuple[str, ...]:
         extra = ("sampled_loop_stability",) if self.controller is not None else ()
-        return CONSTRAINT_NAMES + extra
+        tasks = task_config.TASK_CONSTRAINTS if self.space.task is not None else ()
+        return CONSTRAINT_NAMES + extra + tasks
 
 
 def design_space_hash(ds: space.DesignSpace, peak_current_A: float | None = None) -> str:
@@ -82,6 +84,8 @@ def design_space_hash(ds: space.DesignSpace, peak_current_A: float | None = None
     for axis in (ds.k_s, ds.g1, ds.g2):
         h.update(np.ascontiguousarray(axis, dtype=np.float64).tobytes())
     h.update(ds.gain_mode.encode())
+    if ds.task is not None:
+        h.update(ds.task.digest())
     if peak_current_A is not None:
         h.update(f"peak_current_A={float(peak_current_A)!r}".encode())
     return h.hexdigest()
@@ -202,6 +206,7 @@ def setup(config: dict, path: Path) -> Setup:
     sp, r, t = c["spring"], c["requirements"], c["transmission"]
     spring_coeff = _spring_mass_coefficient(sp, r, rotary)
     combos = []
+    task_fields = []  # per pair, with a [task] section (sea_opt.task_config)
     doubtful: dict[str, str] = {}
     if rotary:
         boxes = catalog.load_gearboxes()
@@ -225,8 +230,11 @@ def setup(config: dict, path: Path) -> Setup:
                 if gb.doubtful:
                     doubtful[gname] = gb.doubtful
                 combos.append(_combo(path, c, motors[mname], box, spring, 0.0, None,
-                                     ratings=ratings, k_t=k_t,
-                                     spring_mass_coeff=spring_coeff))
+                                     ratings=ratings, k_t=k_t, spring_mass_coeff=spring_coeff))
+                if "task" in c:
+                    task_fields.append(task_config.drive_fields(
+                        motors[mname], box, c["task"], math.radians(sp["max_deflection_deg"]),
+                        path, c["parts"]["bus_voltage_V"]))
         k_lo, k_hi = sp["k_s_min_N_m_per_rad"], sp["k_s_max_N_m_per_rad"]
         travel = math.radians(sp["max_deflection_deg"])
         req = model.Requirements(force_required=r["torque_required_N_m"],
@@ -280,8 +288,13 @@ def setup(config: dict, path: Path) -> Setup:
         _check_axis_sizes(c, len(combos), g1.size * g2.size)
     except UserError as exc:
         raise ConfigError(f"{path}: {exc}") from None
+    task = None
+    if "task" in c:
+        task = task_config.TaskData(drive=task_config.drive_table(task_fields),
+                                    profiles=tuple(task_config.profiles(c["task"], path)),
+                                    quadrant_efficiency=c["task"]["quadrant_efficiency"])
     ds = space.DesignSpace(combos=tuple(combos), k_s=space.log_grid(k_lo, k_hi, sp["k_s_count"]),
-                           gain_mode=g["mode"], g1=g1, g2=g2)
+                           gain_mode=g["mode"], g1=g1, g2=g2, task=task)
     controller = None
     if c["controller"]["sample_rate_hz"] is not None:
         try:
@@ -319,7 +332,9 @@ def _combo(path: Path, c: dict, motor: catalog.CatalogMotor, transmission, sprin
         raise ConfigError(f"{head}: the lumped plant is out of range ({exc}); check that "
                           "row's figures") from None
     big = float(np.finfo(np.float32).max)
-    for name in space.COMBO_FIELDS:
+    # The lumped plant's own figures; stiffness and ratings may be inf by design (rigid, no
+    # rating).
+    for name in ("m_m", "b_m", "F_sat", "V_sat", "F_cont", "mass"):
         value = getattr(combo, name)
         if name in space.UNBOUNDED_FIELDS and value == math.inf:
             continue
@@ -439,6 +454,11 @@ def candidate(index, arrays: dict, shape: tuple[int, int, int, int], targets: bo
         "closed_loop_bandwidth": m.cl_bandwidth / TWO_PI, "dynamic_range": dyn,
         "continuous_force": p["F_cont"],
     }
+    if "task_drive" in arrays:  # static: the study has a [task] section (sea_opt.task)
+        tg, tobj, _ = task_eval.evaluate_one(arrays["task_drive"].take(ic), k_s,
+                                             arrays["task_profiles"], arrays["task_quadrant"])
+        g = jnp.concatenate([g, tg])
+        objectives.update(tobj)
     return metrics, g, status, objectives
 
 
@@ -652,7 +672,10 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
     n = ds.size
     sharding = batching.batch_sharding(devices)
     n_dev = batching.device_count(sharding)
-    chunk = batching.plan_chunk(s.config["outputs"]["chunk_size"], max(n, 1), n_dev)
+    requested = s.config["outputs"]["chunk_size"]
+    if ds.task is not None:  # a task candidate holds P x n samples: bound the chunk's memory
+        requested = min(requested, ds.task.max_chunk)
+    chunk = batching.plan_chunk(requested, max(n, 1), n_dev)
     kernel = _batched_kernel(ds.shape, ds.gain_mode == "targets", s.objectives, s.controller)
     arrays = batching.replicate(space.device_arrays(ds), sharding)
     stride = max(1, math.ceil(n / s.config["outputs"]["plot_sample"]))
@@ -1267,6 +1290,11 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                                                   encoding="utf-8")
         if want_parquet:
             _write_parquet(tmp / "candidates.parquet", s, res)
+        task_block = task_results = None
+        if s.space.task is not None:  # the [task] outputs (sea_opt.task_study)
+            from . import task_study
+
+            task_results, task_block = task_study.write(tmp, s, chosen)
         plots = []
         if o["plots"]:
             from .plots import study as plots_study
@@ -1278,6 +1306,10 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             else:
                 plots = plots_study.draw_all(tmp, s, res, intervals, chosen, curves,
                                              front_f=refined.grid_f, refined_f=refined.f)
+            if task_results is not None:
+                from .plots import task as plots_task
+
+                plots += plots_task.draw_all(tmp, task_results)
             if vr is not None:
                 from . import verify
 
@@ -1347,6 +1379,8 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                         "total_s": t_end - t_start, "peak_rss_mib_after_post": rss_post,
                         "peak_rss_mib_after_plots": _rss()},
         }
+        if task_block is not None:
+            summary["task"] = task_block
         (tmp / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n",
                                           encoding="utf-8")
     ck.path.unlink(missing_ok=True)

@@ -17,6 +17,8 @@ from typing import Any
 from .errors import ConfigError
 from .output_paths import STUDY_NAME_RULE, is_study_name
 from .spring_mass import KINDS as SPRING_KINDS
+from .task_config import TASK_OBJECTIVES, task_keys
+from .task_config import check as check_task
 from .transmission import MOUNTINGS
 
 REQUIRED = object()
@@ -103,6 +105,7 @@ OBJECTIVES = {
     "continuous_force": ("max", "N", "continuous motor torque through the transmission"),
 }
 """Objective name → (sense, unit, meaning). Rotary units: kg m², Hz, N m/rad, N m, -, N m."""
+OBJECTIVES.update(TASK_OBJECTIVES)
 
 COMMON = {
     "study": {
@@ -454,6 +457,7 @@ def schema(actuator: str) -> dict[str, dict[str, Key]]:
         out.setdefault(section, {}).update(keys)
     out["verify"] = verify_keys(actuator == "rotary")
     out["refine"] = dict(REFINE_KEYS)
+    out["task"] = task_keys(Key, REQUIRED, NUM)
     return out
 
 
@@ -478,6 +482,8 @@ def resolve(config: dict, path: Path) -> dict:
                           f"{', '.join(spec)}")
     out: dict[str, dict] = {}
     for section, keys in spec.items():
+        if section == "task" and section not in config:
+            continue  # optional section: absent from the resolved config when not given
         given = config.get(section, {})
         if not isinstance(given, dict):
             raise ConfigError(f"{path}: [{section}] must be a table")
@@ -564,6 +570,11 @@ def _cross_checks(c: dict, path: Path, actuator: str) -> None:
         if total > 4:
             raise ConfigError(f"{path}: objectives.names and verify.objectives hold {total} "
                               f"objectives together; at most 4")
+    if "task" in c:
+        check_task(c, path)
+    needs_task = [n for n in c["objectives"]["names"] if n in TASK_OBJECTIVES]
+    if needs_task and "task" not in c:
+        raise ConfigError(f"{path}: objective(s) {', '.join(needs_task)} need a [task] section")
     res = "sensor_resolution_mm" if actuator == "linear" else "sensor_resolution_deg"
     if "dynamic_range" in c["objectives"]["names"] and r[res] <= 0:
         raise ConfigError(f"{path}: objective dynamic_range needs requirements.{res} > 0")

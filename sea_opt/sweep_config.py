@@ -136,6 +136,14 @@ COMMON = {
                                      "a non-negative number or inf",
                                      "seconds between sweep checkpoints (0: after every "
                                      "chunk; inf: none), docs/scaling.md"),
+        "reference_motor": Key((str,), None, lambda x: bool(x), "a motor name",
+                               "the reference design's motor: the report's headline states "
+                               "its k_s interval (docs/report.md)"),
+        "reference_transmission": Key((str,), None, lambda x: bool(x), "a transmission name",
+                                      "the reference design's transmission (as in "
+                                      "ks_intervals.csv)"),
+        "reference_omega_c_hz": Key(NUM, None, _pos, "a positive number",
+                                    "the reference design's omega_c [Hz]"),
     },
 }
 

@@ -1,0 +1,8 @@
+"""The interactive study report: one self-contained report.html per design-sweep results
+folder (docs/report.md). `build(folder)` reads the folder's files; nothing is re-evaluated."""
+
+from __future__ import annotations
+
+from .page import build
+
+__all__ = ["build"]

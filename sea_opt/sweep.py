@@ -555,26 +555,29 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
         devices=n_dev, resumed_from=resumed_from)
 
 
-def evaluate_indices(s: Setup, index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(metrics, margins, status) of chosen flat indices (host arrays)."""
+def evaluate_indices(s: Setup, index: np.ndarray, with_objectives: bool = False) -> tuple:
+    """(metrics, margins, status) of chosen flat indices (host arrays); with_objectives: also
+    the objectives (minimization form) as a fourth array."""
     if index.size == 0:
-        return (np.empty((0, len(METRIC_NAMES))), np.empty((0, len(s.constraint_names))),
-                np.empty(0, dtype=np.int32))
+        empty = (np.empty((0, len(METRIC_NAMES))), np.empty((0, len(s.constraint_names))),
+                 np.empty(0, dtype=np.int32), np.empty((0, len(s.objectives))))
+        return empty if with_objectives else empty[:3]
     kernel = _batched_kernel(s.space.shape, s.space.gain_mode == "targets", s.objectives,
                              s.controller)
     arrays = space.device_arrays(s.space)
     # The sweep's chunk shape, padded: the compiled program is reused, memory stays bounded.
     chunk = min(s.config["outputs"]["chunk_size"], max(s.space.size, 1))
-    out = ([], [], [])
+    out = ([], [], [], [])
     for start in range(0, index.size, chunk):
         part = np.asarray(index[start:start + chunk], dtype=np.int64)
         m = part.size
         padded = np.concatenate([part, np.full(chunk - m, part[0], dtype=np.int64)])
-        metrics, g, status, _, _ = jax.device_get(
+        metrics, g, status, f, _ = jax.device_get(
             kernel(jnp.asarray(padded), arrays, s.req, s.lim, s.sensor_resolution))
-        for acc, v in zip(out, (metrics, g, status), strict=True):
+        for acc, v in zip(out, (metrics, g, status, f), strict=True):
             acc.append(np.asarray(v)[:m])
-    return tuple(np.concatenate(v) for v in out)
+    res = tuple(np.concatenate(v) for v in out)
+    return res if with_objectives else res[:3]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -989,8 +992,11 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         if want_parquet:
             _write_parquet(tmp / "candidates.parquet", s, res)
         plots = []
+        report_traj = (None, [])
         if o["plots"]:
             from .plots import study as plots_study
+            from . import report
+            from .report import points as report_points
 
             if refined is None:
                 plots = plots_study.draw_all(tmp, s, res, intervals, chosen, curves)
@@ -1011,10 +1017,17 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                         shown.append(_Shown("closed-form knee", knee, int(kc[0]), kv[0], knee,
                                             _grid_check(vr, knee)))
                 shown_index = np.array([d.index for d in shown], dtype=np.int64)
-                traj = verify.design_trajectories(
-                    s, vs, np.array([d.combo for d in shown], dtype=np.int64),
-                    np.array([d.values for d in shown]).reshape(-1, 3),
-                    np.array([d.key for d in shown], dtype=np.uint32))
+                # One batch of trajectories: the drawn designs, then the front's grid designs
+                # (report.html shows them on click).
+                extra = res.front_index[:report_points.ROLLOUT_CAP]
+                ec, ev = grid_design_values(s.space, extra)
+                traj_all = verify.design_trajectories(
+                    s, vs, np.concatenate([[d.combo for d in shown], ec]).astype(np.int64),
+                    np.concatenate([np.array([d.values for d in shown]).reshape(-1, 3), ev]),
+                    np.concatenate([[d.key for d in shown], extra]).astype(np.uint32))
+                traj = report_points.take(traj_all, slice(0, len(shown)))
+                report_traj = (report_points.take(traj_all, slice(len(shown), None)),
+                               [str(int(i)) for i in extra])
                 # With [refine], a chosen design may be off the grid: its verdict is the
                 # refined rollout's (same scenarios, its own noise key).
                 checks = note = None
@@ -1026,6 +1039,8 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                 plots += plots_study.draw_verify(tmp, s, vr, cf_front,
                                                  [d.label for d in shown], shown_index, traj,
                                                  checks=checks, note=note)
+            report_points.write(tmp, s, res, *report_traj, vs=vs if vr is not None else None)
+            plots.append(report.REPORT_FILE)  # built from the folder once summary.json is in
         t_end = time.perf_counter()
         summary = {
             "study": s.config["study"]["name"],
@@ -1065,6 +1080,8 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         }
         (tmp / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n",
                                           encoding="utf-8")
+        if o["plots"]:
+            report.build(tmp)
     ck.path.unlink(missing_ok=True)
     lines = [
         f"{s.config['study']['name']}: {res.n} candidates, {res.n_valid} valid, "

@@ -3,6 +3,6 @@ folder (docs/report.md). `build(folder)` reads the folder's files; nothing is re
 
 from __future__ import annotations
 
-from .page import build
+from .page import REPORT_FILE, build
 
-__all__ = ["build"]
+__all__ = ["REPORT_FILE", "build"]

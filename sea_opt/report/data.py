@@ -109,6 +109,9 @@ def _requirement(name: str, req: dict, verify: dict | None) -> float | None:
 def _objectives(summary: dict, header: list[str], rotary: bool) -> list[dict]:
     cfg = summary["config"]
     names = list(summary.get("objectives") or cfg["objectives"]["names"])
+    td = summary.get("time_domain")
+    if isinstance(td, dict) and isinstance(td.get("objectives"), dict):
+        names += [n for n in td["objectives"] if n not in names]  # the front's rollout objectives
     out = []
     for n in names:
         sense, unit, meaning = (OBJECTIVES[n] if n in OBJECTIVES else VERIFY_OBJECTIVES[n][:3])

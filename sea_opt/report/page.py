@@ -52,11 +52,16 @@ def render(d: dict) -> str:
 <div class="layout">
 <aside><h2>Filters</h2><p class="hint">Drag to narrow every view. Objectives: a range.
 Constraint margins g (g ≤ 0 meets the requirement): an upper limit, so moving it left asks
-for headroom. Sample points carry objectives only: an active margin filter hides them.</p>
+for headroom. A point with no value for an active filter (a rollout objective or margin
+off the front, the infeasible sample under a margin filter) is hidden.</p>
 <button id="reset">reset filters</button><div id="filters"></div></aside>
 <main>
 <p id="count">loading…</p>
-<section><h2>Objectives, pairwise</h2><div id="pairs" class="grid3"></div></section>
+<section><h2>Objectives, pairwise</h2><p class="hint">Large circles (dark outline): the
+Pareto front of pareto.csv, coloured by (motor, transmission), hover for parts, gains and
+metrics, click for details. Small coloured dots: feasible designs (same colours; the feasible
+set when the sweep kept it, else those of the plot sample); grey: infeasible designs of the
+plot sample, faded behind (the axes span the front and the feasible designs). ★ selected, ◇ pinned; red dashed: the requirement on that objective.</p><div id="pairs" class="grid3"></div></section>
 <section><h2>Design details</h2>
 <div class="buttons"><button id="pin" disabled>pin selected for comparison</button>
 <button id="unpin">unpin</button>

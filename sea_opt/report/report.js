@@ -8,6 +8,7 @@ const NUM = (v) => (v === "inf" ? Infinity : v === "-inf" ? -Infinity
 const PALETTE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2",
   "#7f7f7f", "#bcbd22", "#17becf", "#393b79", "#637939", "#8c6d31", "#843c39", "#7b4173",
   "#3182bd", "#e6550d", "#31a354", "#756bb1", "#636363"];
+const CONFIG = { displaylogo: false, responsive: true, displayModeBar: false };
 const FREQ_HZ = Array.from({ length: 400 }, (_, i) => 0.1 * Math.pow(1e4, i / 399));
 
 function fmt(x, digits = 6) {
@@ -96,7 +97,12 @@ function main(D) {
   });
   const cloudPasses = (i) => filters.every((f) => {
     if (!active(f)) return true;
-    if (f.cloud === undefined) return false;  // the sample carries no value for it
+    if (!f.twoSided) {  // a margin: known for the feasible set when the sweep kept it
+      const g = cloud.g && cloud.g[f.column];
+      const x = g ? NUM(g[i]) : NaN;
+      return !Number.isNaN(x) && x <= f.hi;
+    }
+    if (f.cloud === undefined) return false;  // no value for it (a rollout objective)
     const x = cloud.f[f.cloud][i];
     return x !== null && x >= f.lo && x <= f.hi;
   });
@@ -144,7 +150,7 @@ function main(D) {
     hover.push(t + `<br><i>pareto.csv row ${r + 1}: click for details</i>`);
   }
   const cloudHover = cloud ? cloud.pair.map((p, i) => `${pairNames[p] || ""}<br>k_s ${fmt(cloud.k_s[i], 4)} ${U.stiff}<br>` +
-    (cloud.feasible[i] ? "feasible (sample)" : "infeasible (sample)")) : [];
+    (cloud.feasible[i] ? "feasible" : "infeasible (plot sample)")) : [];
 
   // ---- pairwise views -------------------------------------------------------------------
   const pairs = [];
@@ -188,7 +194,7 @@ function main(D) {
       traces.push({ type: "scattergl", mode: "markers", name: "infeasible (sample)", x: infeas.map((k) => cloud.f[cx][k]),
         y: infeas.map((k) => cloud.f[cy][k]), text: infeas.map((k) => cloudHover[k]), hoverinfo: "text",
         marker: { size: 3, color: "#bbbbbb", opacity: 0.25 } });
-      traces.push({ type: "scattergl", mode: "markers", name: "feasible (sample), colour = pair",
+      traces.push({ type: "scattergl", mode: "markers", name: "feasible, colour = pair",
         x: feas.map((k) => cloud.f[cx][k]), y: feas.map((k) => cloud.f[cy][k]), text: feas.map((k) => cloudHover[k]),
         hoverinfo: "text", marker: { size: 4, color: feas.map((k) => pairColour(cloud.pair[k])), opacity: 0.45 } });
     }
@@ -215,11 +221,11 @@ function main(D) {
     const xs = [...X], ys = [...Y];
     if (hasCloud) cloud.feasible.forEach((ok, k) => { if (ok) { xs.push(cloud.f[cx][k]); ys.push(cloud.f[cy][k]); } });
     const axis = (o, vals) => ({ title: { text: `${o.name.replace(/_/g, " ")} [${o.unit}] (${o.sense === "min" ? "lower" : "higher"} is better)`, font: { size: 11 } },
-      type: o.log ? "log" : "linear", range: axisRange(o, vals), automargin: true, nticks: 6, gridcolor: "#eee" });
-    const layout = { margin: { l: 60, r: 10, t: 10, b: 50 }, height: 340, showlegend: v.i === 0 && v.j === 1,
-      legend: { font: { size: 9 }, bgcolor: "rgba(255,255,255,0.7)" }, xaxis: axis(ox, xs), yaxis: axis(oy, ys),
+      type: o.log ? "log" : "linear", range: axisRange(o, vals), automargin: true, nticks: 6, gridcolor: "#eee",
+      dtick: o.log ? "D2" : undefined });
+    const layout = { margin: { l: 60, r: 10, t: 10, b: 50 }, height: 340, showlegend: false, xaxis: axis(ox, xs), yaxis: axis(oy, ys),
       shapes, annotations: ann, hovermode: "closest", uirevision: "keep" };
-    return Plotly.react(v.div, traces, layout, { displaylogo: false, responsive: true });
+    return Plotly.react(v.div, traces, layout, CONFIG);
   }
   let drawn = Promise.resolve();
   function redraw() {
@@ -281,22 +287,22 @@ function main(D) {
   }
   function drawCurves() {
     const L = (title, ytitle, logy, extra = {}) => Object.assign({ margin: { l: 60, r: 10, t: 30, b: 45 }, height: 280,
-      title: { text: title, font: { size: 12 } }, xaxis: { type: "log", title: { text: "frequency [Hz]" }, nticks: 6 },
-      yaxis: { type: logy ? "log" : "linear", title: { text: ytitle } }, legend: { font: { size: 9 }, orientation: "h", y: -0.3 } }, extra);
+      title: { text: title, font: { size: 12 } }, xaxis: { type: "log", title: { text: "frequency [Hz]" }, dtick: "D2" },
+      yaxis: { type: logy ? "log" : "linear", title: { text: ytitle }, dtick: logy ? "D2" : undefined }, legend: { font: { size: 9 }, orientation: "h", y: -0.3 } }, extra);
     const both = (f) => [...curveTraces("selected", f, "solid"), ...curveTraces("pinned", f, "dash")];
     const req = D.requirements;
     Plotly.react("bode-mag", both("gcl"), L("closed loop |F_l/F_d| (eq 5)", "|G_cl| [-]", true,
-      { shapes: [{ type: "line", xref: "paper", x0: 0, x1: 1, y0: Math.SQRT1_2, y1: Math.SQRT1_2, line: { dash: "dot", color: "#888" } }] }));
-    Plotly.react("bode-phase", both("phase_deg"), L("closed loop phase (eq 5)", "phase [deg]", false));
+      { shapes: [{ type: "line", xref: "paper", x0: 0, x1: 1, y0: Math.SQRT1_2, y1: Math.SQRT1_2, line: { dash: "dot", color: "#888" } }] }), CONFIG);
+    Plotly.react("bode-phase", both("phase_deg"), L("closed loop phase (eq 5)", "phase [deg]", false), CONFIG);
     const zs = [];
     if (req.impedance_band_hz) zs.push({ type: "line", yref: "paper", x0: req.impedance_band_hz, x1: req.impedance_band_hz, y0: 0, y1: 1, line: { dash: "dash", color: "#888" } });
     if (req.impedance_max) zs.push({ type: "line", xref: "paper", x0: 0, x1: 1, y0: req.impedance_max, y1: req.impedance_max, line: { dash: "dash", color: "#b2182b" } });
-    Plotly.react("impedance", both("z"), L("output impedance |F_l/x_l| (eq 6)", `|Z| [${U.stiff}]`, true, { shapes: zs }));
+    Plotly.react("impedance", both("z"), L("output impedance |F_l/x_l| (eq 6)", `|Z| [${U.stiff}]`, true, { shapes: zs }), CONFIG);
     const ls = [];
     if (req.force_required) ls.push({ type: "line", xref: "paper", x0: 0, x1: 1, y0: req.force_required, y1: req.force_required, line: { dash: "dash", color: "#b2182b" } });
     if (req.operational_bandwidth_hz) ls.push({ type: "line", yref: "paper", x0: req.operational_bandwidth_hz, x1: req.operational_bandwidth_hz, y0: 0, y1: 1, line: { dash: "dot", color: "#444" } });
-    Plotly.react("lfb", both("lfb"), L(`large-force capability vs F_req = ${fmt(req.force_required, 4)} ${U.force} at f_o = ${fmt(req.operational_bandwidth_hz, 3)} Hz (eq 16, B_emf)`,
-      `F_l,max [${U.force}]`, true, { shapes: ls }));
+    Plotly.react("lfb", both("lfb"), L(`large-force capability F_l,max (eq 16, B_emf); F_req ${fmt(req.force_required, 4)} ${U.force}, f_o ${fmt(req.operational_bandwidth_hz, 3)} Hz`,
+      `F_l,max [${U.force}]`, true, { shapes: ls }), CONFIG);
   }
   function drawRollouts() {
     const box = document.getElementById("rollouts");
@@ -306,39 +312,40 @@ function main(D) {
     if (r === null) { verdict.textContent = ""; box.style.display = "none"; return; }
     const failing = D.margins.filter((g) => g.startsWith("g_rollout_") && !(col(g)[r] <= 0)).map((g) => g.slice(10));
     verdict.textContent = `time-domain verdict: ${F.rollout_verdict[r]}` + (failing.length ? ` (failing: ${failing.join(", ")})` : "");
-    const T = D.trajectories[String(F.index[r])];
-    if (!T) { box.style.display = "none"; verdict.textContent += " — trajectories not stored for this design"; return; }
+    const TR = D.trajectories || {};
+    const T = (TR.designs || {})[String(F.index[r])];
+    if (!T) { box.style.display = "none"; verdict.textContent += " — trajectories not stored for this design (the report keeps the first 200 grid designs of the front)"; return; }
     box.style.display = "";
-    const W = D.windows, I = D.scenario_info;
+    const W = D.windows, I = D.scenario_info, tm = TR.time, cmd = TR.command;
     const win = (n) => (W[n] ? [{ type: "rect", xref: "x", yref: "paper", x0: W[n][0] * 1e3, x1: W[n][1] * 1e3, y0: 0, y1: 1,
       fillcolor: "rgba(44,160,44,0.12)", line: { width: 0 } }] : []);
     const L = (title, xt, yt, shapes) => ({ margin: { l: 55, r: 10, t: 30, b: 40 }, height: 250, title: { text: title, font: { size: 11 } },
       xaxis: { title: { text: xt } }, yaxis: { title: { text: yt } }, shapes, showlegend: false });
     const ms = (a) => a.map((t) => t * 1e3);
-    const plot = (id, scen, traces, title, xt, yt, shapes) => {
-      if (!T[scen]) { Plotly.purge(id); document.getElementById(id).textContent = `${scen}: not run`; return; }
-      Plotly.react(id, traces, L(title, xt, yt, shapes));
-    };
     const lineOf = (x, y, name, dash = "solid", color = "#d62728") => ({ x, y, name, mode: "lines", line: { dash, color, width: 1.5 } });
-    if (T.step) plot("roll-step", "step", [lineOf(ms(T.step.t), T.step.F_d, "F_d", "dash", "#000"), lineOf(ms(T.step.t), T.step.F_l, "F_l")],
-      `step ${fmt(I.step_amplitude, 4)} ${U.force} (judged: whole window)`, "time [ms]", `F_l [${U.force}]`, win("step"));
-    else plot("roll-step", "step");
-    if (T.sine) plot("roll-sine", "sine", [lineOf(ms(T.sine.t), T.sine.F_d, "F_d", "dash", "#000"), lineOf(ms(T.sine.t), T.sine.F_l, "F_l")],
-      `sine ${fmt(I.sine_amplitude, 4)} ${U.force} at ${fmt(I.sine_frequency_hz, 3)} Hz (shaded: judged window)`, "time [ms]", `F_l [${U.force}]`, win("sine"));
-    else plot("roll-sine", "sine");
-    if (T.impedance) {
-      const k0 = T.impedance.t.findIndex((t) => t >= W.impedance[0]);
-      const xs = T.impedance.x_l.slice(k0).map((x) => x * (D.rotary ? 180 / Math.PI : 1e3));
-      plot("roll-impedance", "impedance", [lineOf(xs, T.impedance.F_l.slice(k0), "F_l")],
-        `impedance test at ${fmt(I.impedance_frequency_hz, 3)} Hz (judged window only)`, `x_l [${D.rotary ? "deg" : "mm"}]`, `F_l [${U.force}]`, []);
-    } else plot("roll-impedance", "impedance");
-    if (T.stiction) {
-      const e = T.stiction.F_d.map((d, k) => d - T.stiction.F_l[k]);
+    const plot = (id, scen, make) => {
+      const el = document.getElementById(id);
+      if (!T[scen]) { Plotly.purge(el); el.textContent = `${scen}: not run`; return; }
+      const [traces, title, xt, yt, shapes] = make();
+      Plotly.react(el, traces, L(title, xt, yt, shapes), CONFIG);
+    };
+    plot("roll-step", "step", () => [[lineOf(ms(tm.step), cmd.step, "F_d", "dash", "#000"), lineOf(ms(tm.step), T.step, "F_l")],
+      `step ${fmt(I.step_amplitude, 4)} ${U.force}: F_d dashed, F_l (shaded: judged)`, "time [ms]", `F_l [${U.force}]`, win("step")]);
+    plot("roll-sine", "sine", () => [[lineOf(ms(tm.sine), cmd.sine, "F_d", "dash", "#000"), lineOf(ms(tm.sine), T.sine, "F_l")],
+      `sine ${fmt(I.sine_amplitude, 4)} ${U.force} at ${fmt(I.sine_frequency_hz, 3)} Hz (shaded: judged window)`, "time [ms]", `F_l [${U.force}]`, win("sine")]);
+    plot("roll-impedance", "impedance", () => {
+      const k0 = Math.max(0, tm.impedance.findIndex((t) => t >= W.impedance[0]));
+      const xs = cmd.impedance.slice(k0).map((x) => x * (D.rotary ? 180 / Math.PI : 1e3));
+      return [[lineOf(xs, T.impedance.slice(k0), "F_l")], `impedance test at ${fmt(I.impedance_frequency_hz, 3)} Hz, F_d = 0 (judged window only)`,
+        `imposed x_l [${D.rotary ? "deg" : "mm"}]`, `F_l [${U.force}]`, []];
+    });
+    plot("roll-stiction", "stiction", () => {
+      const e = cmd.stiction.map((d, k) => d - T.stiction[k]);
       const sh = win("stiction");
       if (I.static_error_max) for (const s of [1, -1]) sh.push({ type: "line", xref: "paper", x0: 0, x1: 1, y0: s * I.static_error_max, y1: s * I.static_error_max, line: { dash: "dash", color: "#b2182b" } });
-      plot("roll-stiction", "stiction", [lineOf(ms(T.stiction.t), e, "F_d - F_l")], `stiction ramp ${fmt(I.ramp_rate, 4)} ${U.force}/s (shaded: judged)`,
-        "time [ms]", `F_d - F_l [${U.force}]`, sh);
-    } else plot("roll-stiction", "stiction");
+      return [[lineOf(ms(tm.stiction), e, "F_d - F_l")], `stiction ramp ${fmt(I.ramp_rate, 4)} ${U.force}/s: error (shaded: judged; dashed: limit)`,
+        "time [ms]", `F_d - F_l [${U.force}]`, sh];
+    });
   }
   function select(r) { state.selected = r; showDetails(); redraw(); }
   document.getElementById("pin").addEventListener("click", () => { state.pinned = state.selected; showDetails(); redraw(); });
@@ -378,7 +385,7 @@ function main(D) {
       title: { text: `open k_s interval per (motor, transmission), widest over the gain targets; ${nEmpty} further pairs empty` +
         (D.reference_k_s ? `; dashed: reference k_s ${fmt(D.reference_k_s, 4)} ${U.stiff}` : ""), font: { size: 12 } },
       xaxis: { type: "log", title: { text: `k_s [${U.stiff}]` }, range: rows.length ? [Math.log10(lo) - 0.8, Math.log10(hi) + 0.8] : undefined },
-      yaxis: { automargin: true, autorange: "reversed", tickfont: { size: 9 } }, showlegend: false, shapes });
+      yaxis: { automargin: true, autorange: "reversed", tickfont: { size: 9 } }, showlegend: false, shapes }, CONFIG);
   }
 
   // ---- wiring ---------------------------------------------------------------------------

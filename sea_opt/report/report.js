@@ -400,7 +400,7 @@ function main(D) {
     window.seaReport.ready = true;
   });
   window.seaReport = {
-    ready: false, nFront, filters, select: (r) => { select(r); return drawn; },
+    ready: false, nFront, filters, data: D, select: (r) => { select(r); return drawn; },
     visibleFront: () => state.visible.slice(), curves: (r) => designCurves(design(r)),
     designToml, drawn: () => drawn,
   };

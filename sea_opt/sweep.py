@@ -747,27 +747,24 @@ def design_curves_at(s: Setup, combo: np.ndarray, values: np.ndarray,
     ds = s.space
     a = ds.combo_arrays
     ic = np.asarray(combo, dtype=np.int64)
-    values = np.asarray(values, dtype=np.float64)
-    w = jnp.asarray(freq_hz * TWO_PI)
+    values = np.asarray(values, dtype=np.float64).reshape(-1, 3)
 
-    def one(m_m, b_m, F_sat, V_sat, k_s, g1, g2):
-        plant = Plant(m_m=m_m, b_m=b_m, k_s=k_s, F_sat=F_sat, V_sat=V_sat)
-        gains = model.gains_for(plant, g1, g2) if ds.gain_mode == "targets" \
-            else model.Gains(K_p=g1, K_d=g2)
-        g = model.groups(plant, gains)
-        s_ = 1j * w
-        gcl = jnp.abs(model.closed_loop(s_, plant, gains))
-        z = jnp.abs(model.impedance(s_, plant, gains))
-        lfb = F_sat * model.lfb_ratio(w / g.omega_n, g.B_emf)
-        return gcl, z, lfb
+    def col(x):  # designs down the rows, frequencies across: plain broadcasting, no compile
+        return np.asarray(x, dtype=np.float64).reshape(-1, 1)
 
-    f = jax.vmap(one)
-    gcl, z, lfb = jax.device_get(f(jnp.asarray(a["m_m"][ic]), jnp.asarray(a["b_m"][ic]),
-                                   jnp.asarray(a["F_sat"][ic]), jnp.asarray(a["V_sat"][ic]),
-                                   jnp.asarray(values[:, 0]), jnp.asarray(values[:, 1]),
-                                   jnp.asarray(values[:, 2])))
-    return {"freq_hz": freq_hz, "gcl": np.asarray(gcl), "impedance": np.asarray(z),
-            "lfb_force": np.asarray(lfb)}
+    plant = Plant(m_m=col(a["m_m"][ic]), b_m=col(a["b_m"][ic]), k_s=col(values[:, 0]),
+                  F_sat=col(a["F_sat"][ic]), V_sat=col(a["V_sat"][ic]))
+    gains = model.gains_for(plant, col(values[:, 1]), col(values[:, 2])) \
+        if ds.gain_mode == "targets" else model.Gains(K_p=col(values[:, 1]),
+                                                      K_d=col(values[:, 2]))
+    g = model.groups(plant, gains)
+    w = np.asarray(freq_hz, dtype=np.float64).reshape(1, -1) * TWO_PI
+    gcl = np.asarray(model.closed_loop(1j * w, plant, gains))
+    z = np.abs(np.asarray(model.impedance(1j * w, plant, gains)))
+    lfb = np.asarray(plant.F_sat * model.lfb_ratio(w / np.asarray(g.omega_n),
+                                                   np.asarray(g.B_emf)))
+    return {"freq_hz": freq_hz, "gcl": np.abs(gcl), "gcl_phase_deg": np.degrees(np.angle(gcl)),
+            "impedance": z, "lfb_force": lfb}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -994,8 +991,8 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         plots = []
         report_traj = (None, [])
         if o["plots"]:
-            from .plots import study as plots_study
             from . import report
+            from .plots import study as plots_study
             from .report import points as report_points
 
             if refined is None:

@@ -1,12 +1,14 @@
 """Figures of a design-sweep study. Everything drawn here was computed by sea_opt.sweep.
 
-- pareto.png: the objectives of a deterministic sample of all candidates (infeasible muted
-  grey, feasible light blue), the Pareto front (dark; with [refine] the merged front, its
-  grid rows dark and its refined rows orange) and the chosen designs; a pairwise matrix for
-  3-4 objectives.
+- pareto.png: the objectives of a deterministic sample of all candidates (infeasible faded
+  grey behind, feasible light blue), the Pareto front (dark; with [refine] the merged front,
+  its grid rows dark and its refined rows orange) and the chosen designs, named by motor /
+  transmission / k_s; a pairwise matrix for 3-4 objectives. Axes span the feasible sample
+  and the front (infeasible points beyond are cut off); each objective's requirement is a
+  dashed line on every panel it appears in.
 - ks_intervals.png: the paper's k_s interval per (motor, transmission) on a log axis, chosen
   designs marked, empty intervals labelled with what binds.
-- bode.png: |G_cl| and |Z| of the chosen designs.
+- bode.png: |G_cl|, its phase and |Z| of the chosen designs.
 - lfb.png: the large-force capability F_l,max(f) of the chosen designs against F_req and f_o.
 """
 
@@ -19,6 +21,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.ticker import FuncFormatter, LogLocator  # noqa: E402
 
 from ..sweep_config import OBJECTIVES  # noqa: E402
 
@@ -38,47 +41,103 @@ def _natural(F: np.ndarray, names) -> np.ndarray:
     return F * signs
 
 
+LOG_OBJECTIVES = ("impedance_max", "stiction_error", "dynamic_range")
+
+
+_PLAIN = FuncFormatter(lambda v, _: f"{v:g}")
+"""Tick text without mathtext (parsing $10^{n}$ for every tick is most of a log plot's cost)."""
+
+
+def _log_ticks(axis) -> None:
+    """Major ticks at decades (at most 6 labelled, plain text), unlabelled minor ticks at 2
+    and 5: no overprint."""
+    axis.set_major_locator(LogLocator(base=10, numticks=6))
+    axis.set_major_formatter(_PLAIN)
+    axis.set_minor_locator(LogLocator(base=10, subs=(0.2, 0.5), numticks=12))
+
+    def minor(v, _):  # label 2 and 5 only where the axis spans less than 1.5 decades
+        lo, hi = sorted(axis.get_view_interval())
+        return f"{v:g}" if lo > 0 and hi / lo < 30 else ""
+
+    axis.set_minor_formatter(FuncFormatter(minor))
+
+
+def _limits(values: np.ndarray, log: bool) -> tuple[float, float] | None:
+    """Axis limits spanning `values` with a 6 % margin (in log space on a log axis)."""
+    v = values[np.isfinite(values) & ((values > 0) if log else True)]
+    if v.size == 0:
+        return None
+    lo, hi = (np.log10(v.min()), np.log10(v.max())) if log else (v.min(), v.max())
+    pad = 0.06 * (hi - lo) if hi > lo else (0.3 if log else max(abs(lo) * 0.1, 1e-12))
+    lo, hi = lo - pad, hi + pad
+    return (10 ** lo, 10 ** hi) if log else (lo, hi)
+
+
 def pareto_figure(path: Path, names, sample_f, sample_ok, front_f, chosen, labels, rotary,
-                  title: str, refined_f=None) -> None:
+                  title: str, refined_f=None, requirements=None) -> None:
     """front_f: the front's grid designs; refined_f (with [refine]): its off-grid designs,
-    drawn in another colour (both minimization form, like sample_f and chosen)."""
+    drawn in another colour (both minimization form, like sample_f and chosen);
+    requirements: objective name → requirement value (a dashed line), or None."""
     names = list(names)
+    requirements = requirements or {}
     k = len(names)
     S, Fr, C = _natural(sample_f, names), _natural(front_f, names), _natural(chosen, names)
     R = None if refined_f is None else _natural(refined_f, names)
     pairs = [(0, 1)] if k == 2 else [(i, j) for i in range(k) for j in range(i + 1, k)]
     ncol = min(3, len(pairs))
     nrow = int(np.ceil(len(pairs) / ncol))
-    fig, axes = plt.subplots(nrow, ncol, figsize=(5.2 * ncol, 4.4 * nrow), squeeze=False)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(5.4 * ncol, 4.3 * nrow + 1.4), squeeze=False)
+    ok = np.asarray(sample_ok, dtype=bool)
+    span = np.concatenate([S[ok], Fr, C] + ([] if R is None else [R]), axis=0)
     for ax, (i, j) in zip(axes.ravel(), pairs, strict=False):
-        bad = ~sample_ok & np.all(np.isfinite(S[:, [i, j]]), axis=1)
-        ax.scatter(S[bad, i], S[bad, j], s=3, c="0.8", alpha=0.5, lw=0,
-                   label="infeasible (sample)", rasterized=True)
-        ax.scatter(S[sample_ok, i], S[sample_ok, j], s=4, c="#9ecae1", lw=0,
-                   label="feasible (sample)", rasterized=True)
+        bad = ~ok & np.all(np.isfinite(S[:, [i, j]]), axis=1)
+        ax.scatter(S[bad, i], S[bad, j], s=3, c="0.82", alpha=0.35, lw=0,
+                   label="infeasible (sample, faded)", rasterized=True, zorder=1)
+        ax.scatter(S[ok, i], S[ok, j], s=4, c="#9ecae1", lw=0,
+                   label="feasible (sample)", rasterized=True, zorder=2)
         if R is None:
-            ax.scatter(Fr[:, i], Fr[:, j], s=10, c="#08306b", lw=0, label="Pareto front")
+            ax.scatter(Fr[:, i], Fr[:, j], s=10, c="#08306b", lw=0, label="Pareto front",
+                       zorder=3)
         else:
             # Refined designs filled orange; grid designs as open navy circles over them, so
             # both stay visible where they interleave.
-            ax.scatter(R[:, i], R[:, j], s=8, c="#f16913", lw=0, rasterized=True,
+            ax.scatter(R[:, i], R[:, j], s=8, c="#f16913", lw=0, rasterized=True, zorder=3,
                        label=f"merged front: refined designs ({R.shape[0]})")
             ax.scatter(Fr[:, i], Fr[:, j], s=26, facecolors="none", edgecolors="#08306b",
-                       lw=1.0, label=f"merged front: grid designs ({Fr.shape[0]})")
+                       lw=1.0, label=f"merged front: grid designs ({Fr.shape[0]})", zorder=3)
         for q, lab in enumerate(labels):
             ax.scatter(C[q, i], C[q, j], s=90, marker="*", c=COLORS[q % len(COLORS)],
                        edgecolors="k", lw=0.6, label=lab, zorder=5)
-        ax.set_xlabel(_label(names[i], rotary))
-        ax.set_ylabel(_label(names[j], rotary))
-        for axis, n in ((ax.xaxis, names[i]), (ax.yaxis, names[j])):
-            if n in ("impedance_max", "stiction_error", "dynamic_range"):
+        for n, line in ((names[i], ax.axvline), (names[j], ax.axhline)):
+            if requirements.get(n) is not None:
+                line(requirements[n], color="#b2182b", ls="--", lw=1.1, zorder=4,
+                     label="requirement" if (i, j) == pairs[0] else None)
+        ax.set_xlabel(_label(names[i], rotary), fontsize=8)
+        ax.set_ylabel(_label(names[j], rotary), fontsize=8)
+        for axis, n, setlim in ((ax.xaxis, names[i], ax.set_xlim),
+                                (ax.yaxis, names[j], ax.set_ylim)):
+            log = n in LOG_OBJECTIVES
+            if log:
                 (ax.set_xscale if axis is ax.xaxis else ax.set_yscale)("log")
+                _log_ticks(axis)
+            col = i if axis is ax.xaxis else j
+            vals = span[:, col]
+            if requirements.get(n) is not None:
+                vals = np.append(vals, requirements[n])
+            lim = _limits(vals, log)
+            if lim is not None:
+                setlim(*lim)
+        ax.tick_params(labelsize=7)
         ax.grid(True, alpha=0.3)
     for ax in axes.ravel()[len(pairs):]:
         ax.axis("off")
-    axes.ravel()[0].legend(fontsize=7, loc="best")
-    fig.suptitle(title)
-    fig.tight_layout()
+    handles, labs = axes.ravel()[0].get_legend_handles_labels()
+    fig.legend(handles, labs, loc="lower center", ncol=min(3, len(labs)), fontsize=7,
+               frameon=False)
+    fig.suptitle(title, fontsize=10)
+    # A fixed layout (no tight_layout pass: measuring every tick label is the slow part).
+    fig.subplots_adjust(left=0.07, right=0.98, top=1 - 0.5 / fig.get_figheight(),
+                        bottom=1.25 / fig.get_figheight(), wspace=0.3, hspace=0.42)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -114,6 +173,7 @@ def intervals_figure(path: Path, rows: list[dict], k_grid: tuple[float, float], 
         ax.axvline(reference, color="k", ls="--", lw=1,
                    label=f"reference k_s = {reference:g} {unit}")
     ax.set_xscale("log")
+    _log_ticks(ax.xaxis)
     ax.set_xlim(xmin, xmax)
     ax.set_yticks(range(n))
     ax.set_yticklabels([r["label"] for r in rows], fontsize=7)
@@ -124,50 +184,82 @@ def intervals_figure(path: Path, rows: list[dict], k_grid: tuple[float, float], 
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=7, loc="lower right")
     ax.grid(True, axis="x", which="both", alpha=0.3)
-    fig.tight_layout()
+    h = fig.get_figheight()  # fixed margins in inches: no tight_layout pass
+    fig.subplots_adjust(left=0.34, right=0.97, top=1 - 0.45 / h, bottom=1.05 / h)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
-def bode_figure(path: Path, freq_hz, gcl, z, labels, rotary, band_hz: float) -> None:
+def bode_figure(path: Path, freq_hz, gcl, z, labels, rotary, band_hz: float,
+                phase_deg=None, impedance_max: float | None = None) -> None:
+    """|G_cl| with the -3 dB line, its phase (when given) and |Z| with the impedance band and
+    limit, one curve per chosen design (labels name it)."""
     unit = "N m/rad" if rotary else "N/m"
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(11, 4.2))
+    n = 3 if phase_deg is not None else 2
+    fig, axes = plt.subplots(1, n, figsize=(5.0 * n, 4.6))
+    a1, a3 = axes[0], axes[-1]
     for q, lab in enumerate(labels):
         c = COLORS[q % len(COLORS)]
         a1.loglog(freq_hz, gcl[q], color=c, label=lab)
-        a2.loglog(freq_hz, z[q], color=c, label=lab)
+        if phase_deg is not None:
+            axes[1].semilogx(freq_hz, phase_deg[q], color=c)
+        a3.loglog(freq_hz, z[q], color=c)
     a1.axhline(1 / np.sqrt(2), color="0.5", ls=":", lw=0.8, label="-3 dB")
-    a1.set_xlabel("frequency [Hz]")
-    a1.set_ylabel("|G_cl| = |F_l/F_d| [-]")
-    a1.set_title("closed-loop force response (eq 5)")
-    a2.axvline(band_hz, color="0.5", ls="--", lw=0.8, label="impedance band")
-    a2.set_xlabel("frequency [Hz]")
-    a2.set_ylabel(f"|Z| = |F_l/x_l| [{unit}]")
-    a2.set_title("output impedance (eq 6)")
-    for a in (a1, a2):
+    a1.set(xlabel="frequency [Hz]", ylabel="|G_cl| = |F_l/F_d| [-]",
+           title="closed-loop force response (eq 5)")
+    if phase_deg is not None:
+        axes[1].set(xlabel="frequency [Hz]", ylabel="phase of G_cl [deg]",
+                    title="closed-loop phase (eq 5)")
+        axes[1].set_yticks(np.arange(-180, 1, 30))
+    a3.axvline(band_hz, color="0.5", ls="--", lw=0.8, label=f"impedance band {band_hz:g} Hz")
+    if impedance_max is not None and np.isfinite(impedance_max):
+        a3.axhline(impedance_max, color="#b2182b", ls="--", lw=1,
+                   label=f"limit {impedance_max:g} {unit}")
+    a3.set(xlabel="frequency [Hz]", ylabel=f"|Z| = |F_l/x_l| [{unit}]",
+           title="output impedance (eq 6)")
+    for a in axes:
         a.grid(True, which="both", alpha=0.3)
-        a.legend(fontsize=7)
-    fig.tight_layout()
+        a.tick_params(labelsize=7)
+        _log_ticks(a.xaxis)
+    for a in (a1, a3):
+        _log_ticks(a.yaxis)
+    h1, l1 = a1.get_legend_handles_labels()
+    h3, l3 = a3.get_legend_handles_labels()
+    fig.legend(h1 + h3, l1 + l3, loc="lower center", ncol=2, fontsize=7, frameon=False)
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.92, bottom=0.34, wspace=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
 
 def lfb_figure(path: Path, freq_hz, force, labels, f_req: float, f_o: float, rotary) -> None:
     unit = "N m" if rotary else "N"
-    fig, ax = plt.subplots(figsize=(7, 4.4))
+    fig, ax = plt.subplots(figsize=(7.5, 5.4))
     for q, lab in enumerate(labels):
         ax.loglog(freq_hz, force[q], color=COLORS[q % len(COLORS)], label=lab)
-    ax.axhline(f_req, color="k", ls="--", lw=1, label=f"F_req = {f_req:g} {unit}")
+    ax.axhline(f_req, color="#b2182b", ls="--", lw=1, label=f"F_req = {f_req:g} {unit}")
     if f_o > 0:
         ax.axvline(f_o, color="0.4", ls=":", lw=1, label=f"f_o = {f_o:g} Hz")
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel(f"max output force amplitude F_l,max [{unit}]")
     ax.set_title("large-force capability (eq 16 with back-EMF, eq 14)")
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
+    _log_ticks(ax.xaxis)
+    _log_ticks(ax.yaxis)
+    fig.legend(*ax.get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=7,
+               frameon=False)
+    fig.subplots_adjust(left=0.11, right=0.97, top=0.93, bottom=0.3)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def design_names(s, chosen) -> list[str]:
+    """'knee: motor / transmission / k_s 3.16e+05 N/m' for each chosen design."""
+    unit = "N m/rad" if s.rotary else "N/m"
+    out = []
+    for q, lab in enumerate(chosen.labels):
+        c = s.space.combos[int(chosen.combo[q])]
+        out.append(f"{lab}: {c.motor} / {c.transmission} / k_s {chosen.values[q, 0]:.3g} {unit}")
+    return out
 
 
 def draw_all(out: Path, s, res, intervals, chosen, curves, front_f=None,
@@ -175,9 +267,13 @@ def draw_all(out: Path, s, res, intervals, chosen, curves, front_f=None,
     """Every figure of a finished sweep into `out`; returns the file names. `chosen`: a
     sea_opt.sweep.ChosenDesigns; `front_f`: the front's grid designs (default: the sweep's
     front); `refined_f`: with [refine], the merged front's refined designs."""
+    from ..report.data import _requirement
+
     files = []
-    labels = list(chosen.labels)
+    labels = design_names(s, chosen)
     name = s.config["study"]["name"]
+    verify_cfg = s.config.get("verify") if isinstance(s.config.get("verify"), dict) else None
+    reqs = {n: _requirement(n, s.config["requirements"], verify_cfg) for n in s.objectives}
     front_f = res.front_f if front_f is None else front_f
     if refined_f is None:
         size = f"front {res.front_index.size}"
@@ -187,7 +283,7 @@ def draw_all(out: Path, s, res, intervals, chosen, curves, front_f=None,
     pareto_figure(out / "pareto.png", s.objectives, res.sample_f, res.sample_feasible,
                   front_f, chosen.f, labels, s.rotary,
                   f"{name}: {res.n} candidates, {res.n_feasible} feasible, {size}",
-                  refined_f=refined_f)
+                  refined_f=refined_f, requirements=reqs)
     files.append("pareto.png")
     if intervals is not None:
         every = _bars(intervals.rows, s)
@@ -209,7 +305,9 @@ def draw_all(out: Path, s, res, intervals, chosen, curves, front_f=None,
         files.append("ks_intervals.png")
     if curves is not None:
         bode_figure(out / "bode.png", curves["freq_hz"], curves["gcl"], curves["impedance"],
-                    labels, s.rotary, float(s.req.impedance_band) / (2 * np.pi))
+                    labels, s.rotary, float(s.req.impedance_band) / (2 * np.pi),
+                    phase_deg=curves.get("gcl_phase_deg"),
+                    impedance_max=float(s.lim.impedance_max))
         lfb_figure(out / "lfb.png", curves["freq_hz"], curves["lfb_force"], labels,
                    float(s.req.force_required), float(s.lim.omega_o) / (2 * np.pi), s.rotary)
         files += ["bode.png", "lfb.png"]
@@ -302,7 +400,8 @@ def responses_figure(path: Path, traj: dict, labels, verdicts, rotary: bool, inf
     ax[5].text(0.0, 1.0, info["text"], va="top", ha="left", fontsize=8, family="monospace",
                transform=ax[5].transAxes)
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.05, right=0.99, top=0.92, bottom=0.07, wspace=0.26,
+                        hspace=0.32)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -331,6 +430,8 @@ def agreement_figure(path: Path, lfb_cf, lfb_roll, limited, err_cf, err_roll, pa
                       label="limit engaged in the rollout (estimate approximate)")
         a.set_xscale("log")
         a.set_yscale("log")
+        _log_ticks(a.xaxis)
+        _log_ticks(a.yaxis)
         a.grid(True, which="both", alpha=0.3)
         del what
     a1.axhline(f_req, color="k", ls="--", lw=1, label=f"commanded {f_req:g} {f}")
@@ -348,7 +449,7 @@ def agreement_figure(path: Path, lfb_cf, lfb_roll, limited, err_cf, err_roll, pa
     for a in (a1, a2):
         a.legend(fontsize=7, loc="best")
     fig.suptitle(title)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.07, right=0.98, top=0.82, bottom=0.1, wspace=0.25)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

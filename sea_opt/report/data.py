@@ -17,8 +17,6 @@ import json
 import math
 from pathlib import Path
 
-import numpy as np
-
 from ..errors import UserError
 from ..sweep_config import OBJECTIVES, VERIFY_OBJECTIVES
 

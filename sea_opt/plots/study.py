@@ -151,9 +151,9 @@ def intervals_figure(path: Path, rows: list[dict], k_grid: tuple[float, float], 
         rows = [{"label": "(none)", "empty": True, "k_min": k_grid[0], "k_max": k_grid[1],
                  "reason": f"all {n_empty} motor-transmission pairs have empty intervals"}]
         n = 1
-    fig, ax = plt.subplots(figsize=(9.5, max(3.0, 0.32 * n + 1.6)))
+    fig, ax = plt.subplots(figsize=(10.5, max(3.0, 0.32 * n + 2.6)))
     lo_all = [r["k_min"] for r in rows if np.isfinite(r["k_min"]) and r["k_min"] > 0]
-    xmin = min([k_grid[0], *lo_all]) / 3
+    xmin = min([k_grid[0], *lo_all]) / 60
     xmax = max([k_grid[1], *[r["k_max"] for r in rows if np.isfinite(r["k_max"])]]) * 60
     ax.axvspan(k_grid[0], k_grid[1], color="0.93", zorder=0, label="swept k_s range")
     for y, r in enumerate(rows):
@@ -164,8 +164,10 @@ def intervals_figure(path: Path, rows: list[dict], k_grid: tuple[float, float], 
         lo = max(r["k_min"], xmin)
         hi = min(r["k_max"], xmax)
         ax.barh(y, hi - lo, left=lo, height=0.6, color="#4393c3", edgecolor="k", lw=0.4)
-        ax.text(hi * 1.05, y, f"{r['binding_lower']} | {r['binding_upper']}", va="center",
-                fontsize=6, color="0.3")
+        ax.text(lo / 1.05, y, r["binding_lower"], va="center", ha="right", fontsize=6,
+                color="0.3")
+        ax.text(hi * 1.05, y, r["binding_upper"], va="center", ha="left", fontsize=6,
+                color="0.3")
     for q, (bar, k, lab) in enumerate(marks):
         ax.scatter([k], [bar], marker="*", s=110, c=COLORS[q % len(COLORS)], edgecolors="k",
                    lw=0.6, zorder=5, label=lab)
@@ -178,14 +180,16 @@ def intervals_figure(path: Path, rows: list[dict], k_grid: tuple[float, float], 
     ax.set_yticks(range(n))
     ax.set_yticklabels([r["label"] for r in rows], fontsize=7)
     ax.invert_yaxis()
-    ax.set_xlabel(f"spring stiffness k_s [{unit}]  (bar: feasible interval; right: binding "
-                  "lower | upper bound)" + (f"\n{n_empty} further pairs have an empty interval "
-                                            "(reasons in ks_intervals.csv)" if n_empty else ""))
+    ax.set_xlabel(f"spring stiffness k_s [{unit}]  (bar: feasible interval; at each end the "
+                  "requirement that binds it)" + (f"\n{n_empty} further pairs have an empty "
+                                                  "interval (reasons in ks_intervals.csv)"
+                                                  if n_empty else ""))
     ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=7, loc="lower right")
+    fig.legend(*ax.get_legend_handles_labels(), fontsize=7, loc="lower center", ncol=2,
+               frameon=False)
     ax.grid(True, axis="x", which="both", alpha=0.3)
     h = fig.get_figheight()  # fixed margins in inches: no tight_layout pass
-    fig.subplots_adjust(left=0.34, right=0.97, top=1 - 0.45 / h, bottom=1.05 / h)
+    fig.subplots_adjust(left=0.31, right=0.98, top=1 - 0.45 / h, bottom=1.9 / h)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

@@ -28,7 +28,7 @@ def _plotly_packed() -> str:
         raise UserError("the study report needs the 'plotly' package (pip install plotly)") \
             from None
     js = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
-    return base64.b64encode(gzip.compress(js.read_bytes(), compresslevel=9, mtime=0)).decode()
+    return base64.b64encode(gzip.compress(js.read_bytes(), compresslevel=6, mtime=0)).decode()
 
 
 def _asset(name: str) -> str:

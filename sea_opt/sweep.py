@@ -1033,8 +1033,9 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                     rs = refined.summary
                     note = (f"refined on the merged front: {rs['refined_on_closed_form_front']}\n"
                             f"rolled out, {rs['refined_rejected_by_time_domain'] or 0} rejected")
-                plots += plots_study.draw_verify(tmp, s, vr, cf_front,
-                                                 [d.label for d in shown], shown_index, traj,
+                names = [plots_study.design_name(s, d.label, d.combo, d.values[0])
+                         for d in shown]
+                plots += plots_study.draw_verify(tmp, s, vr, cf_front, names, shown_index, traj,
                                                  checks=checks, note=note)
             report_points.write(tmp, s, res, *report_traj, vs=vs if vr is not None else None)
             plots.append(report.REPORT_FILE)  # built from the folder once summary.json is in

@@ -65,7 +65,9 @@ def test_outputs_deterministic_and_complete(tmp_path):
     assert a == b and a.count(b"\n") > 1
     files = {f.name for f in (tmp_path / "a").iterdir()}
     assert {"summary.json", "pareto.csv", "ks_intervals.csv", "pareto.png", "ks_intervals.png",
-            "bode.png", "lfb.png"} <= files
+            "bode.png", "lfb.png", "report.html", "report_points.json"} <= files
+    for name in ("report.html", "report_points.json", "pareto.png"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert summary["candidates"] == 1 * 2 * 8 * 2 * 1
     assert set(summary["violations"]) == set(sweep.CONSTRAINT_NAMES)

@@ -256,14 +256,17 @@ def lfb_figure(path: Path, freq_hz, force, labels, f_req: float, f_o: float, rot
     plt.close(fig)
 
 
-def design_names(s, chosen) -> list[str]:
-    """'knee: motor / transmission / k_s 3.16e+05 N/m' for each chosen design."""
+def design_name(s, label: str, combo: int, k_s: float) -> str:
+    """'knee: motor / transmission / k_s 3.16e+05 N/m': a legend entry that names the design."""
+    c = s.space.combos[int(combo)]
     unit = "N m/rad" if s.rotary else "N/m"
-    out = []
-    for q, lab in enumerate(chosen.labels):
-        c = s.space.combos[int(chosen.combo[q])]
-        out.append(f"{lab}: {c.motor} / {c.transmission} / k_s {chosen.values[q, 0]:.3g} {unit}")
-    return out
+    return f"{label}: {c.motor} / {c.transmission} / k_s {float(k_s):.3g} {unit}"
+
+
+def design_names(s, chosen) -> list[str]:
+    """`design_name` of each chosen design."""
+    return [design_name(s, lab, chosen.combo[q], chosen.values[q, 0])
+            for q, lab in enumerate(chosen.labels)]
 
 
 def draw_all(out: Path, s, res, intervals, chosen, curves, front_f=None,

@@ -189,7 +189,7 @@ def intervals_figure(path: Path, rows: list[dict], k_grid: tuple[float, float], 
                frameon=False)
     ax.grid(True, axis="x", which="both", alpha=0.3)
     h = fig.get_figheight()  # fixed margins in inches: no tight_layout pass
-    fig.subplots_adjust(left=0.31, right=0.98, top=1 - 0.45 / h, bottom=1.9 / h)
+    fig.subplots_adjust(left=0.31, right=0.98, top=1 - 0.45 / h, bottom=1.75 / h)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -352,7 +352,7 @@ def responses_figure(path: Path, traj: dict, labels, verdicts, rotary: bool, inf
     f = "N m" if rotary else "N"
     x = "deg" if rotary else "mm"
     x_scale = np.degrees(1.0) if rotary else 1e3
-    fig, axes = plt.subplots(2, 3, figsize=(15, 8.2))
+    fig, axes = plt.subplots(2, 3, figsize=(15, 9.6))
     ax = axes.ravel()
     for q, lab in enumerate(labels):
         c = COLORS[q % len(COLORS)]
@@ -400,15 +400,20 @@ def responses_figure(path: Path, traj: dict, labels, verdicts, rotary: bool, inf
               title=f"stiction ramp {info['ramp_rate']:g} {f}/s")
     for a in ax[:5]:
         a.grid(True, alpha=0.3)
+    # One legend for the figure (designs named once), below the panels: per-panel legends
+    # with full design names would cover the curves.
+    seen: dict = {}
     for a in ax[:5]:
-        if a.lines:
-            a.legend(fontsize=6, loc="best")
+        for h, lab in zip(*a.get_legend_handles_labels(), strict=True):
+            seen.setdefault(lab, h)
+    fig.legend(list(seen.values()), list(seen), loc="lower center", ncol=2, fontsize=7,
+               frameon=False)
     ax[5].axis("off")
-    ax[5].text(0.0, 1.0, info["text"], va="top", ha="left", fontsize=8, family="monospace",
+    ax[5].text(0.0, 1.0, info["text"], va="top", ha="left", fontsize=7, family="monospace",
                transform=ax[5].transAxes)
     fig.suptitle(title)
-    fig.subplots_adjust(left=0.05, right=0.99, top=0.92, bottom=0.07, wspace=0.26,
-                        hspace=0.32)
+    fig.subplots_adjust(left=0.05, right=0.99, top=0.93, bottom=0.2, wspace=0.26,
+                        hspace=0.36)
     fig.savefig(path, dpi=110)
     plt.close(fig)
 
@@ -454,7 +459,7 @@ def agreement_figure(path: Path, lfb_cf, lfb_roll, limited, err_cf, err_roll, pa
            title="static force error with stiction\n(above the line: the closed form is "
                  "optimistic)")
     for a in (a1, a2):
-        a.legend(fontsize=7, loc="best")
+        a.legend(fontsize=7, loc="upper left")
     fig.suptitle(title)
     fig.subplots_adjust(left=0.07, right=0.98, top=0.82, bottom=0.1, wspace=0.25)
     fig.savefig(path, dpi=110)
@@ -487,7 +492,7 @@ def draw_verify(out: Path, s, vr, cf_front: np.ndarray, labels, chosen_index: np
             verdicts = ["pass" if not failed else "fail" for _, failed in checks]
         lines = []
         for lab, (ident, failed) in zip(labels, checks, strict=True):
-            lines.append(f"{lab} ({ident}): "
+            lines.append(f"{lab.split(': ')[0]} ({ident}): "
                          + ("pass" if not failed else "FAIL\n    " + ", ".join(failed)))
         text = ("time-domain verdicts\n" + "\n".join(lines)
                 + f"\n\nverified {vr.index.size} designs ({vr.mode}),\n"

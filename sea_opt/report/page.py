@@ -61,7 +61,8 @@ off the front, the infeasible sample under a margin filter) is hidden.</p>
 Pareto front of pareto.csv, coloured by (motor, transmission), hover for parts, gains and
 metrics, click for details. Small coloured dots: feasible designs (same colours; the feasible
 set when the sweep kept it, else those of the plot sample); grey: infeasible designs of the
-plot sample, faded behind (the axes span the front and the feasible designs). ★ selected, ◇ pinned; red dashed: the requirement on that objective.</p>
+plot sample, faded behind (the axes span the front and the feasible designs). ★ selected,
+◇ pinned; red dashed: the requirement on that objective.</p>
 <div id="pairs" class="grid3"></div></section>
 <section><h2>Design details</h2>
 <div class="buttons"><button id="pin" disabled>pin selected for comparison</button>

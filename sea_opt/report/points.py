@@ -25,12 +25,12 @@ def _stride(idx: np.ndarray, cap: int) -> np.ndarray:
 def _r(x: np.ndarray, digits: int = 6, infinite: bool = False) -> list:
     """Values rounded to `digits` significant digits (display only); NaN as None, ±inf as
     None or (infinite=True) the strings 'inf' and '-inf'."""
-    out = []
-    for v in np.asarray(x, dtype=np.float64).ravel():
-        if np.isfinite(v):
-            out.append(float(f"{v:.{digits}g}"))
-        else:
-            out.append(("inf" if v > 0 else "-inf") if infinite and np.isinf(v) else None)
+    a = np.asarray(x, dtype=np.float64).ravel()
+    ok = np.isfinite(a)
+    out = np.char.mod(f"%.{digits}g", np.where(ok, a, 0.0)).astype(np.float64).tolist()
+    for i in np.flatnonzero(~ok):
+        v = a[i]
+        out[i] = ("inf" if v > 0 else "-inf") if infinite and np.isinf(v) else None
     return out
 
 

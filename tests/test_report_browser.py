@@ -16,13 +16,13 @@ import shutil
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from sea_opt import report
-from sea_opt.commands.simulate import read_design
 
 ROOT = Path(__file__).resolve().parents[1]
 STUDIES = ("robinson1999", "biped-knee", "rotary-sea")
@@ -201,22 +201,25 @@ def test_report_in_browser(browser, study, tmp_path):
     selected = d.find_element("css selector", "#detail-selected td[data-key=index]").text
     assert pinned == row["index"] and selected == rows[0]["index"]
 
-    # The exported design file reads back to the row's numbers exactly.
+    # The exported design file reads back to the row's numbers exactly...
     toml_text = d.find_element("id", "design-toml").get_attribute("textContent")
     design = tmp_path / "design.toml"
     design.write_text(toml_text, encoding="utf-8")
-    got = read_design(design)
+    plant = tomllib.loads(toml_text)["plant"]
+    gains = tomllib.loads(toml_text)["gains"]
     u = _units(header)
     first = rows[0]
-    for name, col in (("m_m", f"m_m_{u['mass']}"), ("b_m", f"b_m_{u['damp']}"),
-                      ("k_s", f"k_s_{u['stiff']}"), ("F_sat", f"F_sat_{u['force']}"),
-                      ("V_sat", f"V_sat_{u['speed']}"), ("K_p", "K_p"), ("K_d", "K_d_s")):
-        assert got[name] == float(first[col]), name
-    if study == "robinson1999":  # and runs through the simulator as it is
+    for stem, col in (("m_m_", f"m_m_{u['mass']}"), ("b_m_", f"b_m_{u['damp']}"),
+                      ("k_s_", f"k_s_{u['stiff']}"), ("F_sat_", f"F_sat_{u['force']}"),
+                      ("V_sat_", f"V_sat_{u['speed']}")):
+        (value,) = [v for key, v in plant.items() if key.startswith(stem)]
+        assert value == float(first[col]), stem
+    assert (gains["K_p"], gains["K_d_s"]) == (float(first["K_p"]), float(first["K_d_s"]))
+    if study != "biped-knee":  # ...and runs through the simulator (one linear, one rotary)
         out = tmp_path / "traj.csv"
         env = {**os.environ, "PYTHONPATH": str(ROOT)}
         p = subprocess.run([sys.executable, "-m", "sea_opt.cli", "simulate", "--design",
-                            str(design), "--scenario", "step", "--amplitude-N", "100",
+                            str(design), "--scenario", "step", "--amplitude-N", "1",
                             "--duration-s", "0.05", "--out", str(out), "--quiet"],
                            capture_output=True, text=True, env=env, timeout=300)
         assert p.returncode == 0, p.stderr
@@ -226,7 +229,10 @@ def test_report_in_browser(browser, study, tmp_path):
     assert not errors, errors
     shot = (src / "report.png") if os.environ.get("SEA_OPT_REPORT_SCREENSHOTS") \
         else tmp_path / "report.png"
+    height = d.execute_script("return document.documentElement.scrollHeight")
+    d.set_window_size(1600, min(int(height) + 40, 6000))  # the whole page in one shot
     d.save_screenshot(str(shot))
+    d.set_window_size(1600, 2300)
 
 
 def _units(header: list[str]) -> dict[str, str]:

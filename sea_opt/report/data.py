@@ -13,6 +13,7 @@ The report carries:
 from __future__ import annotations
 
 import csv
+import importlib.util
 import json
 import math
 from pathlib import Path
@@ -253,6 +254,8 @@ def load(folder: Path) -> dict:
                      "stiction": verify.get("stiction_N", verify.get("stiction_N_m")) if verify
                      else None},
         "time_domain": timed,
+        "design_format": "design-file" if importlib.util.find_spec("sea_opt.design")
+        else "simulate-toml",
         "chosen": [{"label": c["label"], "index": c.get("index")}
                    for c in summary.get("chosen", [])],
     }

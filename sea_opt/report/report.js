@@ -255,18 +255,28 @@ function main(D) {
     for (const [c, name, unit] of detailKeys) h += `<tr><th>${name}</th><td data-key="${c}">${fmt(F[c][r])}</td><td>${unit}</td></tr>`;
     return h + "</table>";
   }
+  /* The design file of a front row: the keys `sea-opt simulate --design` reads. With the
+     design-file format ([design] table, rotary keys) when this sea-opt has it. */
   function designToml(r) {
     const p = design(r);
     const num = (x) => { const s = String(x); return /[.eE]/.test(s) || !Number.isFinite(x) ? s : s + ".0"; };
-    let t = `# sea-opt design file: study ${D.study}, pareto.csv row ${r + 1}` + (F.index[r] !== undefined ? ` (index ${fmt(F.index[r])})` : "") +
-      `\n# ${F.motor[r]} / ${F.transmission[r]}, k_s = ${fmt(p.k_s)} ${U.stiff}\n# run: sea-opt simulate --design design.toml --scenario step --amplitude-N 100 --out traj.csv\n`;
-    if (D.rotary) t += "# rotary study: values in rotary units (kg m², N m s/rad, N m/rad, N m, rad/s) under the linear key names\n";
-    t += `[plant]\nm_m_kg = ${num(p.m_m)}\nb_m_N_s_per_m = ${num(p.b_m)}\nk_s_N_per_m = ${num(p.k_s)}\nF_sat_N = ${num(p.F_sat)}\nV_sat_m_per_s = ${num(p.V_sat)}\n`;
+    const q = (x) => '"' + String(x).replace(/\\/g, "\\\\").replace(/"/g, '\\"') + '"';
+    const full = D.design_format === "design-file";
+    const rot = full && D.rotary;
+    const k = rot ? { m: "m_m_kg_m2", b: "b_m_N_m_s_per_rad", s: "k_s_N_m_per_rad", f: "F_sat_N_m", v: "V_sat_rad_per_s", c: "coulomb_N_m", st: "stiction_N_m" }
+      : { m: "m_m_kg", b: "b_m_N_s_per_m", s: "k_s_N_per_m", f: "F_sat_N", v: "V_sat_m_per_s", c: "coulomb_N", st: "stiction_N" };
+    const where = `study ${D.study}, pareto.csv row ${r + 1}` + (Number.isFinite(F.index[r]) ? ` (index ${fmt(F.index[r])})` : "");
+    let t = `# sea-opt design file\n# exported from report.html: ${where}\n# ${F.motor[r]} / ${F.transmission[r]}, k_s = ${fmt(p.k_s)} ${U.stiff}\n` +
+      "# run: sea-opt simulate --design design.toml --scenario step --amplitude-N 100 --out traj.csv\n";
+    if (D.rotary && !full) t += "# rotary study: rotary values (kg m², N m s/rad, N m/rad, N m, rad/s) under the linear key names\n";
+    if (full) t += `[design]\nunits = ${q(D.rotary ? "rotary" : "linear")}\nmotor = ${q(F.motor[r])}\ntransmission = ${q(F.transmission[r])}\nsource = ${q("report.html: " + where)}\n\n`;
+    t += `[plant]\n${k.m} = ${num(p.m_m)}\n${k.b} = ${num(p.b_m)}\n${k.s} = ${num(p.k_s)}\n${k.f} = ${num(p.F_sat)}\n${k.v} = ${num(p.V_sat)}\n`;
+    t += `\n[gains]\nK_p = ${num(p.K_p)}\nK_d_s = ${num(p.K_d)}\n`;
     if (D.friction && D.friction.coulomb !== null && D.friction.coulomb !== undefined) {
-      t += `[friction]\ncoulomb_N = ${num(D.friction.coulomb)}\n`;
-      if (D.friction.stiction !== null && D.friction.stiction !== undefined) t += `stiction_N = ${num(D.friction.stiction)}\n`;
+      t += `\n[friction]\n${k.c} = ${num(D.friction.coulomb)}\n`;
+      if (D.friction.stiction !== null && D.friction.stiction !== undefined) t += `${k.st} = ${num(D.friction.stiction)}\n`;
     }
-    return t + `[gains]\nK_p = ${num(p.K_p)}\nK_d_s = ${num(p.K_d)}\n`;
+    return t;
   }
   function showDetails() {
     document.getElementById("detail-selected").innerHTML = table(state.selected);

@@ -98,7 +98,7 @@ def _requirement(name: str, req: dict, verify: dict | None) -> float | None:
     if name in ("stiction_error", "rollout_static_error"):
         return key("stiction_error_max_")
     if name == "continuous_force":
-        return key("rms_force_")
+        return key("rms_force_") or key("rms_torque_")
     if name == "rollout_step_overshoot" and verify:
         v = verify.get("step_overshoot_max")
         return float(v) if isinstance(v, (int, float)) and math.isfinite(v) else None
@@ -242,7 +242,7 @@ def load(folder: Path) -> dict:
         "windows": points.get("windows", {}), "scenario_info": points.get("scenario_info", {}),
         "intervals": _intervals(folder / "ks_intervals.csv", rotary),
         "requirements": {
-            "force_required": _req(req, "force_required_"),
+            "force_required": _req(req, "force_required_") or _req(req, "torque_required_"),
             "operational_bandwidth_hz": _req(req, "operational_bandwidth_hz"),
             "impedance_band_hz": _req(req, "impedance_band_hz"),
             "impedance_max": _req(req, "impedance_max_"),

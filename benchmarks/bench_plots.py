@@ -61,7 +61,7 @@ def _build(folder: Path) -> dict:
     return out
 
 
-def _open_time(page: Path) -> float | str:
+def _open_time(page: Path) -> dict | str:
     chrome, driver = shutil.which("chromium"), shutil.which("chromedriver")
     if not chrome or not driver:
         return "not measured: chromium/chromedriver not installed"
@@ -82,8 +82,10 @@ def _open_time(page: Path) -> float | str:
             while not d.execute_script("return !!(window.seaReport && window.seaReport.ready)"):
                 time.sleep(0.02)
             dt = time.perf_counter() - t0
-            best = dt if best is None else min(best, dt)
-        return round(best, 2)
+            if best is None or dt < best[0]:
+                marks = d.execute_script("return window.seaReport.timings")
+                best = (dt, {k: round(v / 1e3, 2) for k, v in marks.items()})
+        return {"open_s": round(best[0], 2), "page_marks_s": best[1]}
     finally:
         d.quit()
 
@@ -100,14 +102,14 @@ def main() -> None:
         res["robinson1999_cold_empty_cache"] = _run(tmp / "cold", cache)
         res["robinson1999_cache_filled"] = _run(tmp / "warm", cache)
         res["robinson1999_report"] = _build(tmp / "warm")
-        res["robinson1999_report"]["open_s"] = _open_time(tmp / "warm" / "report.html")
+        res["robinson1999_report"]["open"] = _open_time(tmp / "warm" / "report.html")
         if not args.skip_1e6:
             big = tmp / "big"
             res["robinson1999_1e6_run"] = _run(big, cache, ["spring.k_s_count=205"])
             res["robinson1999_1e6_run"]["candidates"] = json.loads(
                 (big / "summary.json").read_text())["candidates"]
             res["robinson1999_1e6_report"] = _build(big)
-            res["robinson1999_1e6_report"]["open_s"] = _open_time(big / "report.html")
+            res["robinson1999_1e6_report"]["open"] = _open_time(big / "report.html")
     res["load_average_after"] = os.getloadavg()
     print(json.dumps(res, indent=2))
 

@@ -94,3 +94,14 @@ def test_report_command_errors(tmp_path, capsys):
     assert main(["report", str(bad)]) == 2
     assert "summary.json" in capsys.readouterr().err
     assert [p.name for p in bad.iterdir()] == ["summary.json"]  # no partial page left
+
+
+def test_report_never_replaces_a_file_it_did_not_write(built, tmp_path, capsys):
+    folder, _, _ = built
+    other = tmp_path / "notes.html"
+    other.write_text("<html>mine</html>")
+    assert main(["report", str(folder), "--out", str(other)]) == 2
+    assert "not written by sea-opt" in capsys.readouterr().err
+    assert other.read_text() == "<html>mine</html>"
+    assert main(["report", str(folder), "--out", str(tmp_path)]) == 2
+    assert "not a regular file" in capsys.readouterr().err

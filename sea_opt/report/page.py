@@ -17,6 +17,8 @@ from ..errors import UserError
 from . import data
 
 REPORT_FILE = "report.html"
+_SIGNATURE = '<title>sea-opt report: '
+"""Near the top of every page written here: an existing file without it is not replaced."""
 
 
 @functools.cache
@@ -90,6 +92,14 @@ def build(folder: str | os.PathLike, out: str | os.PathLike | None = None) -> Pa
     if not folder.is_dir():
         raise UserError(f"{folder}: no such results folder")
     target = Path(out) if out is not None else folder / REPORT_FILE
+    if target.is_dir() or (target.exists() and not target.is_file()):
+        raise UserError(f"{target}: exists and is not a regular file; choose another --out")
+    if target.exists():
+        with target.open("rb") as fh:
+            head = fh.read(len(_SIGNATURE) + 64)
+        if _SIGNATURE.encode() not in head:
+            raise UserError(f"{target}: exists and was not written by sea-opt report; remove "
+                            "it or choose another --out")
     text = render(data.load(folder))
     tmp = target.with_name(f".{target.name}.tmp{os.getpid()}")
     try:

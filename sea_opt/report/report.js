@@ -407,17 +407,21 @@ function main(D) {
       });
     }
     showDetails();
+    const T = window.seaReport.timings;
+    T.drawn_ms = performance.now();  // since navigation start: parse, unpack, every view drawn
     window.seaReport.ready = true;
   });
   window.seaReport = {
     ready: false, nFront, filters, data: D, select: (r) => { select(r); return drawn; },
     visibleFront: () => state.visible.slice(), curves: (r) => designCurves(design(r)),
-    designToml, drawn: () => drawn,
+    designToml, drawn: () => drawn, timings: BOOT,
   };
 }
 
+const BOOT = { script_ms: performance.now() };
 (async function boot() {
   const D = JSON.parse(document.getElementById("report-data").textContent);
+  BOOT.data_parsed_ms = performance.now();
   const packed = document.getElementById("plotly-gz").textContent.trim();
   const bin = atob(packed);
   const bytes = new Uint8Array(bin.length);
@@ -426,6 +430,7 @@ function main(D) {
   const s = document.createElement("script");
   s.textContent = js;
   document.head.appendChild(s);
+  BOOT.plotly_loaded_ms = performance.now();
   main(D);
 })().catch((e) => {
   console.error(e);

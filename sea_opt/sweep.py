@@ -840,26 +840,29 @@ def _raise_interrupted(s: Setup, st: _State, n: int, chunk: int, n_dev: int,
                       "same command and --resume")
 
 
-def evaluate_indices(s: Setup, index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(metrics, margins, status) of chosen flat indices (host arrays)."""
+def evaluate_indices(s: Setup, index: np.ndarray, with_objectives: bool = False) -> tuple:
+    """(metrics, margins, status) of chosen flat indices (host arrays); with_objectives: also
+    the objectives (minimization form) as a fourth array."""
     if index.size == 0:
-        return (np.empty((0, len(METRIC_NAMES))), np.empty((0, len(s.constraint_names))),
-                np.empty(0, dtype=np.int32))
+        empty = (np.empty((0, len(METRIC_NAMES))), np.empty((0, len(s.constraint_names))),
+                 np.empty(0, dtype=np.int32), np.empty((0, len(s.objectives))))
+        return empty if with_objectives else empty[:3]
     kernel = _batched_kernel(s.space.shape, s.space.gain_mode == "targets", s.objectives,
                              s.controller)
     arrays = space.device_arrays(s.space)
     # The sweep's chunk shape, padded: the compiled program is reused, memory stays bounded.
     chunk = min(s.config["outputs"]["chunk_size"], max(s.space.size, 1))
-    out = ([], [], [])
+    out = ([], [], [], [])
     for start in range(0, index.size, chunk):
         part = np.asarray(index[start:start + chunk], dtype=np.int64)
         m = part.size
         padded = np.concatenate([part, np.full(chunk - m, part[0], dtype=np.int64)])
-        metrics, g, status, _, _ = jax.device_get(
+        metrics, g, status, f, _ = jax.device_get(
             kernel(jnp.asarray(padded), arrays, s.req, s.lim, s.sensor_resolution))
-        for acc, v in zip(out, (metrics, g, status), strict=True):
+        for acc, v in zip(out, (metrics, g, status, f), strict=True):
             acc.append(np.asarray(v)[:m])
-    return tuple(np.concatenate(v) for v in out)
+    res = tuple(np.concatenate(v) for v in out)
+    return res if with_objectives else res[:3]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1034,28 +1037,25 @@ def design_curves_at(s: Setup, combo: np.ndarray, values: np.ndarray,
     ds = s.space
     a = ds.combo_arrays
     ic = np.asarray(combo, dtype=np.int64)
-    values = np.asarray(values, dtype=np.float64)
-    w = jnp.asarray(freq_hz * TWO_PI)
+    values = np.asarray(values, dtype=np.float64).reshape(-1, 3)
 
-    def one(m_m, b_m, F_sat, V_sat, k_s, g1, g2):
-        plant = Plant(m_m=m_m, b_m=b_m, k_s=k_s, F_sat=F_sat, V_sat=V_sat)
-        gains = model.gains_for(plant, g1, g2) if ds.gain_mode == "targets" \
-            else model.Gains(K_p=g1, K_d=g2)
-        g = model.groups(plant, gains)
-        s_ = 1j * w
-        gcl = jnp.abs(model.closed_loop(s_, plant, gains))
-        z = jnp.abs(model.impedance(s_, plant, gains))
-        lfb = F_sat * model.lfb_ratio(w / g.omega_n, g.B_emf)
-        return gcl, z, lfb
+    def col(x):  # designs down the rows, frequencies across: plain broadcasting, no compile
+        return np.asarray(x, dtype=np.float64).reshape(-1, 1)
 
-    f = jax.vmap(one)
     m_m, k_series = space.lumped_at(a, ic, values[:, 0])
-    gcl, z, lfb = jax.device_get(f(jnp.asarray(m_m), jnp.asarray(a["b_m"][ic]),
-                                   jnp.asarray(a["F_sat"][ic]), jnp.asarray(a["V_sat"][ic]),
-                                   jnp.asarray(k_series), jnp.asarray(values[:, 1]),
-                                   jnp.asarray(values[:, 2])))
-    return {"freq_hz": freq_hz, "gcl": np.asarray(gcl), "impedance": np.asarray(z),
-            "lfb_force": np.asarray(lfb)}
+    plant = Plant(m_m=col(m_m), b_m=col(a["b_m"][ic]), k_s=col(k_series),
+                  F_sat=col(a["F_sat"][ic]), V_sat=col(a["V_sat"][ic]))
+    gains = model.gains_for(plant, col(values[:, 1]), col(values[:, 2])) \
+        if ds.gain_mode == "targets" else model.Gains(K_p=col(values[:, 1]),
+                                                      K_d=col(values[:, 2]))
+    g = model.groups(plant, gains)
+    w = np.asarray(freq_hz, dtype=np.float64).reshape(1, -1) * TWO_PI
+    gcl = np.asarray(model.closed_loop(1j * w, plant, gains))
+    z = np.abs(np.asarray(model.impedance(1j * w, plant, gains)))
+    lfb = np.asarray(plant.F_sat * model.lfb_ratio(w / np.asarray(g.omega_n),
+                                                   np.asarray(g.B_emf)))
+    return {"freq_hz": freq_hz, "gcl": np.abs(gcl), "gcl_phase_deg": np.degrees(np.angle(gcl)),
+            "impedance": z, "lfb_force": lfb}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1296,8 +1296,11 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
 
             task_results, task_block = task_study.write(tmp, s, chosen)
         plots = []
+        report_traj = (None, [])
         if o["plots"]:
+            from . import report
             from .plots import study as plots_study
+            from .report import points as report_points
 
             drawing = Progress(f"{s.config['study']['name']}: plots", quiet=quiet)
 
@@ -1324,10 +1327,17 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                         shown.append(_Shown("closed-form knee", knee, int(kc[0]), kv[0], knee,
                                             _grid_check(vr, knee)))
                 shown_index = np.array([d.index for d in shown], dtype=np.int64)
-                traj = verify.design_trajectories(
-                    s, vs, np.array([d.combo for d in shown], dtype=np.int64),
-                    np.array([d.values for d in shown]).reshape(-1, 3),
-                    np.array([d.key for d in shown], dtype=np.uint32))
+                # One batch of trajectories: the drawn designs, then the front's grid designs
+                # (report.html shows them on click).
+                extra = res.front_index[:report_points.ROLLOUT_CAP]
+                ec, ev = grid_design_values(s.space, extra)
+                traj_all = verify.design_trajectories(
+                    s, vs, np.concatenate([[d.combo for d in shown], ec]).astype(np.int64),
+                    np.concatenate([np.array([d.values for d in shown]).reshape(-1, 3), ev]),
+                    np.concatenate([[d.key for d in shown], extra]).astype(np.uint32))
+                traj = report_points.take(traj_all, slice(0, len(shown)))
+                report_traj = (report_points.take(traj_all, slice(len(shown), None)),
+                               [str(int(i)) for i in extra])
                 # With [refine], a chosen design may be off the grid: its verdict is the
                 # refined rollout's (same scenarios, its own noise key).
                 checks = note = None
@@ -1336,9 +1346,12 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                     rs = refined.summary
                     note = (f"refined on the merged front: {rs['refined_on_closed_form_front']}\n"
                             f"rolled out, {rs['refined_rejected_by_time_domain'] or 0} rejected")
-                plots += plots_study.draw_verify(tmp, s, vr, cf_front,
-                                                 [d.label for d in shown], shown_index, traj,
+                names = [plots_study.design_name(s, d.label, d.combo, d.values[0])
+                         for d in shown]
+                plots += plots_study.draw_verify(tmp, s, vr, cf_front, names, shown_index, traj,
                                                  checks=checks, note=note)
+            report_points.write(tmp, s, res, *report_traj, vs=vs if vr is not None else None)
+            plots.append(report.REPORT_FILE)  # built from the folder once summary.json is in
             drawing.close()
         t_end = time.perf_counter()
         summary = {
@@ -1383,6 +1396,8 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             summary["task"] = task_block
         (tmp / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n",
                                           encoding="utf-8")
+        if o["plots"]:
+            report.build(tmp)
     ck.path.unlink(missing_ok=True)
     lines = [
         f"{s.config['study']['name']}: {res.n} candidates, {res.n_valid} valid, "

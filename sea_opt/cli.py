@@ -8,6 +8,7 @@ traceback, and exit with status 2.
 from __future__ import annotations
 
 import argparse
+import errno
 import importlib
 import re
 import sys
@@ -16,8 +17,14 @@ from collections.abc import Sequence
 
 from .errors import Interrupted, UserError
 
-COMMANDS = ("evaluate", "run", "catalog", "fit", "simulate")
+COMMANDS = ("evaluate", "run", "report", "catalog", "fit", "simulate")
 """Subcommand modules under sea_opt.commands, in the order `--help` lists them."""
+
+
+_WRITE_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EACCES, errno.EPERM,
+                           errno.EFBIG, errno.EIO})
+"""Errors of the file system while writing (full disk, quota, read-only, permissions): one
+message and exit 2; outputs are written atomically, so what was there is still there."""
 
 
 class _Parser(argparse.ArgumentParser):
@@ -68,6 +75,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             # The reader went away (`sea-opt catalog | head -1`): stop quietly, as cat does.
             _silence_stdout()
             return 141  # 128 + SIGPIPE, what a shell reports for a tool cut off this way
+        except OSError as exc:
+            if exc.errno not in _WRITE_ERRNOS:
+                raise
+            where = f"{exc.filename}: " if exc.filename else ""
+            print(f"sea-opt {args.command}: error: {where}cannot write ({exc.strerror}); nothing "
+                  "was replaced", file=sys.stderr)
+            return 2
 
 
 _NUMPY_SCALAR = re.compile(r"np\.(?:float|int|uint|complex)\d+\(([^()]*)\)|np\.(True|False)_")

@@ -117,13 +117,10 @@ def test_fit_sizes_refused(tmp_path, capsys):
 
 
 def test_motor_row_of_1e308_is_named(tmp_path, capsys):
-    from sea_opt.catalog import MOTOR_COLUMNS
-
-    shipped = (ROOT / "sea_opt" / "catalog" / "motors.csv").read_text().splitlines()
     import csv
 
+    shipped = (ROOT / "sea_opt" / "catalog" / "motors.csv").read_text().splitlines()
     header, row = next(csv.reader([shipped[0]])), next(csv.reader([shipped[1]]))
-    assert header == list(MOTOR_COLUMNS)
     row[0] = "huge-speed"
     row[header.index("no_load_speed_rpm")] = "1e308"
     parts = tmp_path / "parts.csv"

@@ -220,3 +220,13 @@ def test_maxon_thermal_data_from_the_stored_pages():
         # maxon prints 1.98-66.9 s for these windings and 125 or 155 C as the limit.
         assert 1 < m.winding_thermal_time_constant_s < 100, m.name
         assert m.max_winding_temperature_C in (125, 155), m.name
+
+
+def test_user_file_without_the_optional_columns_still_loads():
+    # studies/robinson1999-parts.csv predates the thermal and doubtful columns: they read blank.
+    from pathlib import Path
+
+    p = Path(__file__).resolve().parents[1] / "studies" / "robinson1999-parts.csv"
+    m = catalog.load_motors(p)["paper-prototype-motor"]
+    assert m.winding_thermal_time_constant_s is None and m.max_winding_temperature_C is None
+    assert m.doubtful == ""

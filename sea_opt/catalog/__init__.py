@@ -43,7 +43,9 @@ MOTOR_COLUMNS = ("name", "manufacturer", "part_number", "construction", "nominal
                  "rotor_inertia_g_cm2", "torque_constant_mN_m_per_A", "continuous_torque_mN_m",
                  "peak_torque_mN_m", "peak_torque_basis", "no_load_speed_rpm", "speed_basis",
                  "mass_g", "terminal_resistance_ohm", "thermal_resistance_K_per_W", "source",
-                 "source_url")
+                 "source_url", "winding_thermal_time_constant_s", "max_winding_temperature_C",
+                 "doubtful")
+"""The shipped file's columns, in order; MOTOR_OPTIONAL_COLUMNS may be absent from a user's."""
 _MOTOR_REQUIRED = ("nominal_voltage_V", "rotor_inertia_g_cm2", "torque_constant_mN_m_per_A",
                    "continuous_torque_mN_m", "peak_torque_mN_m", "no_load_speed_rpm", "mass_g")
 _MOTOR_OPTIONAL = ("terminal_resistance_ohm",
@@ -201,7 +203,7 @@ def _table(path: Path, columns: tuple[str, ...],
     extra = [c for c in header if c not in columns and c not in optional]
     if extra:
         raise UserError(f"{path}: unknown column(s) {', '.join(repr(c) for c in extra)}; "
-                        f"expected {', '.join(columns + optional)}")
+                        f"expected {', '.join(dict.fromkeys(columns + optional))}")
     blank = {c: "" for c in optional if c not in header}
     return [{**blank, **dict(zip(header, r, strict=True))} for r in rows]
 

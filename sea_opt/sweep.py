@@ -29,7 +29,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import catalog, constraints, model, pareto, space, spring_mass, transmission
+from . import catalog, constraints, model, pareto, space, spring_mass, task_config, transmission
+from . import task as task_eval
 from ._types import TWO_PI
 from .errors import ConfigError, UserError
 from .hardware import Gearbox, Plant, Spring, motor_envelope
@@ -70,7 +71,8 @@ class Setup:
     @property
     def constraint_names(self) -> tuple[str, ...]:
         extra = ("sampled_loop_stability",) if self.controller is not None else ()
-        return CONSTRAINT_NAMES + extra
+        tasks = task_config.TASK_CONSTRAINTS if self.space.task is not None else ()
+        return CONSTRAINT_NAMES + extra + tasks
 
 
 def design_space_hash(ds: space.DesignSpace, peak_current_A: float | None = None) -> str:
@@ -82,6 +84,8 @@ def design_space_hash(ds: space.DesignSpace, peak_current_A: float | None = None
     for axis in (ds.k_s, ds.g1, ds.g2):
         h.update(np.ascontiguousarray(axis, dtype=np.float64).tobytes())
     h.update(ds.gain_mode.encode())
+    if ds.task is not None:
+        h.update(ds.task.digest())
     if peak_current_A is not None:
         h.update(f"peak_current_A={float(peak_current_A)!r}".encode())
     return h.hexdigest()
@@ -202,6 +206,7 @@ def setup(config: dict, path: Path) -> Setup:
     sp, r, t = c["spring"], c["requirements"], c["transmission"]
     spring_coeff = _spring_mass_coefficient(sp, r, rotary)
     combos = []
+    task_fields = []  # per pair, with a [task] section (sea_opt.task_config)
     doubtful: dict[str, str] = {}
     if rotary:
         boxes = catalog.load_gearboxes()
@@ -225,8 +230,11 @@ def setup(config: dict, path: Path) -> Setup:
                 if gb.doubtful:
                     doubtful[gname] = gb.doubtful
                 combos.append(_combo(path, c, motors[mname], box, spring, 0.0, None,
-                                     ratings=ratings, k_t=k_t,
-                                     spring_mass_coeff=spring_coeff))
+                                     ratings=ratings, k_t=k_t, spring_mass_coeff=spring_coeff))
+                if "task" in c:
+                    task_fields.append(task_config.drive_fields(
+                        motors[mname], box, c["task"], math.radians(sp["max_deflection_deg"]),
+                        path, c["parts"]["bus_voltage_V"]))
         k_lo, k_hi = sp["k_s_min_N_m_per_rad"], sp["k_s_max_N_m_per_rad"]
         travel = math.radians(sp["max_deflection_deg"])
         req = model.Requirements(force_required=r["torque_required_N_m"],
@@ -280,8 +288,13 @@ def setup(config: dict, path: Path) -> Setup:
         _check_axis_sizes(c, len(combos), g1.size * g2.size)
     except UserError as exc:
         raise ConfigError(f"{path}: {exc}") from None
+    task = None
+    if "task" in c:
+        task = task_config.TaskData(drive=task_config.drive_table(task_fields),
+                                    profiles=tuple(task_config.profiles(c["task"], path)),
+                                    quadrant_efficiency=c["task"]["quadrant_efficiency"])
     ds = space.DesignSpace(combos=tuple(combos), k_s=space.log_grid(k_lo, k_hi, sp["k_s_count"]),
-                           gain_mode=g["mode"], g1=g1, g2=g2)
+                           gain_mode=g["mode"], g1=g1, g2=g2, task=task)
     controller = None
     if c["controller"]["sample_rate_hz"] is not None:
         try:
@@ -319,7 +332,9 @@ def _combo(path: Path, c: dict, motor: catalog.CatalogMotor, transmission, sprin
         raise ConfigError(f"{head}: the lumped plant is out of range ({exc}); check that "
                           "row's figures") from None
     big = float(np.finfo(np.float32).max)
-    for name in space.COMBO_FIELDS:
+    # The lumped plant's own figures; stiffness and ratings may be inf by design (rigid, no
+    # rating).
+    for name in ("m_m", "b_m", "F_sat", "V_sat", "F_cont", "mass"):
         value = getattr(combo, name)
         if name in space.UNBOUNDED_FIELDS and value == math.inf:
             continue
@@ -439,6 +454,11 @@ def candidate(index, arrays: dict, shape: tuple[int, int, int, int], targets: bo
         "closed_loop_bandwidth": m.cl_bandwidth / TWO_PI, "dynamic_range": dyn,
         "continuous_force": p["F_cont"],
     }
+    if "task_drive" in arrays:  # static: the study has a [task] section (sea_opt.task)
+        tg, tobj, _ = task_eval.evaluate_one(arrays["task_drive"].take(ic), k_s,
+                                             arrays["task_profiles"], arrays["task_quadrant"])
+        g = jnp.concatenate([g, tg])
+        objectives.update(tobj)
     return metrics, g, status, objectives
 
 
@@ -652,7 +672,10 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
     n = ds.size
     sharding = batching.batch_sharding(devices)
     n_dev = batching.device_count(sharding)
-    chunk = batching.plan_chunk(s.config["outputs"]["chunk_size"], max(n, 1), n_dev)
+    requested = s.config["outputs"]["chunk_size"]
+    if ds.task is not None:  # a task candidate holds P x n samples: bound the chunk's memory
+        requested = min(requested, ds.task.max_chunk)
+    chunk = batching.plan_chunk(requested, max(n, 1), n_dev)
     kernel = _batched_kernel(ds.shape, ds.gain_mode == "targets", s.objectives, s.controller)
     arrays = batching.replicate(space.device_arrays(ds), sharding)
     stride = max(1, math.ceil(n / s.config["outputs"]["plot_sample"]))
@@ -817,26 +840,29 @@ def _raise_interrupted(s: Setup, st: _State, n: int, chunk: int, n_dev: int,
                       "same command and --resume")
 
 
-def evaluate_indices(s: Setup, index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(metrics, margins, status) of chosen flat indices (host arrays)."""
+def evaluate_indices(s: Setup, index: np.ndarray, with_objectives: bool = False) -> tuple:
+    """(metrics, margins, status) of chosen flat indices (host arrays); with_objectives: also
+    the objectives (minimization form) as a fourth array."""
     if index.size == 0:
-        return (np.empty((0, len(METRIC_NAMES))), np.empty((0, len(s.constraint_names))),
-                np.empty(0, dtype=np.int32))
+        empty = (np.empty((0, len(METRIC_NAMES))), np.empty((0, len(s.constraint_names))),
+                 np.empty(0, dtype=np.int32), np.empty((0, len(s.objectives))))
+        return empty if with_objectives else empty[:3]
     kernel = _batched_kernel(s.space.shape, s.space.gain_mode == "targets", s.objectives,
                              s.controller)
     arrays = space.device_arrays(s.space)
     # The sweep's chunk shape, padded: the compiled program is reused, memory stays bounded.
     chunk = min(s.config["outputs"]["chunk_size"], max(s.space.size, 1))
-    out = ([], [], [])
+    out = ([], [], [], [])
     for start in range(0, index.size, chunk):
         part = np.asarray(index[start:start + chunk], dtype=np.int64)
         m = part.size
         padded = np.concatenate([part, np.full(chunk - m, part[0], dtype=np.int64)])
-        metrics, g, status, _, _ = jax.device_get(
+        metrics, g, status, f, _ = jax.device_get(
             kernel(jnp.asarray(padded), arrays, s.req, s.lim, s.sensor_resolution))
-        for acc, v in zip(out, (metrics, g, status), strict=True):
+        for acc, v in zip(out, (metrics, g, status, f), strict=True):
             acc.append(np.asarray(v)[:m])
-    return tuple(np.concatenate(v) for v in out)
+    res = tuple(np.concatenate(v) for v in out)
+    return res if with_objectives else res[:3]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1011,28 +1037,25 @@ def design_curves_at(s: Setup, combo: np.ndarray, values: np.ndarray,
     ds = s.space
     a = ds.combo_arrays
     ic = np.asarray(combo, dtype=np.int64)
-    values = np.asarray(values, dtype=np.float64)
-    w = jnp.asarray(freq_hz * TWO_PI)
+    values = np.asarray(values, dtype=np.float64).reshape(-1, 3)
 
-    def one(m_m, b_m, F_sat, V_sat, k_s, g1, g2):
-        plant = Plant(m_m=m_m, b_m=b_m, k_s=k_s, F_sat=F_sat, V_sat=V_sat)
-        gains = model.gains_for(plant, g1, g2) if ds.gain_mode == "targets" \
-            else model.Gains(K_p=g1, K_d=g2)
-        g = model.groups(plant, gains)
-        s_ = 1j * w
-        gcl = jnp.abs(model.closed_loop(s_, plant, gains))
-        z = jnp.abs(model.impedance(s_, plant, gains))
-        lfb = F_sat * model.lfb_ratio(w / g.omega_n, g.B_emf)
-        return gcl, z, lfb
+    def col(x):  # designs down the rows, frequencies across: plain broadcasting, no compile
+        return np.asarray(x, dtype=np.float64).reshape(-1, 1)
 
-    f = jax.vmap(one)
     m_m, k_series = space.lumped_at(a, ic, values[:, 0])
-    gcl, z, lfb = jax.device_get(f(jnp.asarray(m_m), jnp.asarray(a["b_m"][ic]),
-                                   jnp.asarray(a["F_sat"][ic]), jnp.asarray(a["V_sat"][ic]),
-                                   jnp.asarray(k_series), jnp.asarray(values[:, 1]),
-                                   jnp.asarray(values[:, 2])))
-    return {"freq_hz": freq_hz, "gcl": np.asarray(gcl), "impedance": np.asarray(z),
-            "lfb_force": np.asarray(lfb)}
+    plant = Plant(m_m=col(m_m), b_m=col(a["b_m"][ic]), k_s=col(k_series),
+                  F_sat=col(a["F_sat"][ic]), V_sat=col(a["V_sat"][ic]))
+    gains = model.gains_for(plant, col(values[:, 1]), col(values[:, 2])) \
+        if ds.gain_mode == "targets" else model.Gains(K_p=col(values[:, 1]),
+                                                      K_d=col(values[:, 2]))
+    g = model.groups(plant, gains)
+    w = np.asarray(freq_hz, dtype=np.float64).reshape(1, -1) * TWO_PI
+    gcl = np.asarray(model.closed_loop(1j * w, plant, gains))
+    z = np.abs(np.asarray(model.impedance(1j * w, plant, gains)))
+    lfb = np.asarray(plant.F_sat * model.lfb_ratio(w / np.asarray(g.omega_n),
+                                                   np.asarray(g.B_emf)))
+    return {"freq_hz": freq_hz, "gcl": np.abs(gcl), "gcl_phase_deg": np.degrees(np.angle(gcl)),
+            "impedance": z, "lfb_force": lfb}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1267,9 +1290,17 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                                                   encoding="utf-8")
         if want_parquet:
             _write_parquet(tmp / "candidates.parquet", s, res)
+        task_block = task_results = None
+        if s.space.task is not None:  # the [task] outputs (sea_opt.task_study)
+            from . import task_study
+
+            task_results, task_block = task_study.write(tmp, s, chosen)
         plots = []
+        report_traj = (None, [])
         if o["plots"]:
+            from . import report
             from .plots import study as plots_study
+            from .report import points as report_points
 
             drawing = Progress(f"{s.config['study']['name']}: plots", quiet=quiet)
 
@@ -1278,6 +1309,10 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             else:
                 plots = plots_study.draw_all(tmp, s, res, intervals, chosen, curves,
                                              front_f=refined.grid_f, refined_f=refined.f)
+            if task_results is not None:
+                from .plots import task as plots_task
+
+                plots += plots_task.draw_all(tmp, task_results)
             if vr is not None:
                 from . import verify
 
@@ -1292,10 +1327,17 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                         shown.append(_Shown("closed-form knee", knee, int(kc[0]), kv[0], knee,
                                             _grid_check(vr, knee)))
                 shown_index = np.array([d.index for d in shown], dtype=np.int64)
-                traj = verify.design_trajectories(
-                    s, vs, np.array([d.combo for d in shown], dtype=np.int64),
-                    np.array([d.values for d in shown]).reshape(-1, 3),
-                    np.array([d.key for d in shown], dtype=np.uint32))
+                # One batch of trajectories: the drawn designs, then the front's grid designs
+                # (report.html shows them on click).
+                extra = res.front_index[:report_points.ROLLOUT_CAP]
+                ec, ev = grid_design_values(s.space, extra)
+                traj_all = verify.design_trajectories(
+                    s, vs, np.concatenate([[d.combo for d in shown], ec]).astype(np.int64),
+                    np.concatenate([np.array([d.values for d in shown]).reshape(-1, 3), ev]),
+                    np.concatenate([[d.key for d in shown], extra]).astype(np.uint32))
+                traj = report_points.take(traj_all, slice(0, len(shown)))
+                report_traj = (report_points.take(traj_all, slice(len(shown), None)),
+                               [str(int(i)) for i in extra])
                 # With [refine], a chosen design may be off the grid: its verdict is the
                 # refined rollout's (same scenarios, its own noise key).
                 checks = note = None
@@ -1304,9 +1346,12 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                     rs = refined.summary
                     note = (f"refined on the merged front: {rs['refined_on_closed_form_front']}\n"
                             f"rolled out, {rs['refined_rejected_by_time_domain'] or 0} rejected")
-                plots += plots_study.draw_verify(tmp, s, vr, cf_front,
-                                                 [d.label for d in shown], shown_index, traj,
+                names = [plots_study.design_name(s, d.label, d.combo, d.values[0])
+                         for d in shown]
+                plots += plots_study.draw_verify(tmp, s, vr, cf_front, names, shown_index, traj,
                                                  checks=checks, note=note)
+            report_points.write(tmp, s, res, *report_traj, vs=vs if vr is not None else None)
+            plots.append(report.REPORT_FILE)  # built from the folder once summary.json is in
             drawing.close()
         t_end = time.perf_counter()
         summary = {
@@ -1347,8 +1392,12 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                         "total_s": t_end - t_start, "peak_rss_mib_after_post": rss_post,
                         "peak_rss_mib_after_plots": _rss()},
         }
+        if task_block is not None:
+            summary["task"] = task_block
         (tmp / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n",
                                           encoding="utf-8")
+        if o["plots"]:
+            report.build(tmp)
     ck.path.unlink(missing_ok=True)
     lines = [
         f"{s.config['study']['name']}: {res.n} candidates, {res.n_valid} valid, "

@@ -90,6 +90,7 @@ def test_bad_user_parts_file(tmp_path, capsys):
 
     row = ["x", "m", "p", "housed", "24", "abc", "10", "100", "200", "b", "3000", "s", "100",
            "", "", "src", ""]
+    row += [""] * (len(MOTOR_COLUMNS) - len(row))  # the optional thermal/doubtful columns
     parts.write_text(",".join(MOTOR_COLUMNS) + "\n" + ",".join(row) + "\n")
     err = run_bad(tmp_path, capsys, BASE.replace('[transmission]',
                                                  'motors_csv = "parts.csv"\n[transmission]'))

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .task import Drive, Profiles, periodic_first_order
+from .task import Drive, Profiles, margins, motion_summary, periodic_first_order, spring_motion
 
 
 def spectral_derivative_matrix(n: int, period_s: float) -> np.ndarray:
@@ -167,3 +167,25 @@ def design(d: Drive, prof: Profiles, k_min: float, k_max: float, knot_count: int
     values = knots * float(phi.value) if linear else np.asarray(phi.value, dtype=np.float64)
     return SpringDesign(torque_knots=knots, deflection_knots=values, energy_J=float(energy.value),
                         objective_J=float(problem.value), status=problem.status)
+
+
+def evaluate_table(d: Drive, prof: Profiles, torque_knots: np.ndarray,
+                   deflection_knots: np.ndarray, quadrant_efficiency: bool = True):
+    """A spring table through the full task model (sea_opt.task: efficiency by quadrant,
+    Coulomb friction): δ(t) = φ(τ_l(t)) by linear interpolation, its derivatives by exact
+    periodic differentiation of the samples. Returns (margins in TASK_CONSTRAINTS order,
+    summary with one value per profile), as sea_opt.task.evaluate_one."""
+    import jax.numpy as jnp
+
+    per = []
+    for p in range(np.asarray(prof.torque).shape[0]):
+        tq = np.asarray(prof.torque[p], dtype=np.float64)
+        dm = spectral_derivative_matrix(tq.size, float(prof.period[p]))
+        delta = np.interp(tq, torque_knots, deflection_knots)
+        rate = dm @ delta
+        tr = spring_motion(d, jnp.asarray(delta), jnp.asarray(rate), jnp.asarray(dm @ rate),
+                           prof.angle[p], prof.velocity[p], prof.acceleration[p],
+                           prof.torque[p], quadrant_efficiency)
+        per.append(motion_summary(d, tr, prof.period[p]))
+    s = {k: jnp.stack([q[k] for q in per]) for k in per[0]}
+    return margins(d, s), s

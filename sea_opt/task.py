@@ -118,18 +118,16 @@ def periodic_first_order(x: Array, period: Array, time_constant: Array) -> Array
     return jnp.fft.irfft(jnp.fft.rfft(x) * h, n=n)
 
 
-def trajectories(d: Drive, k_s: Array, angle, velocity, acceleration, torque, torque_rate,
-                 torque_accel, quadrant_efficiency: bool | Array = True) -> dict[str, Array]:
-    """Time series of ONE candidate (scalar Drive fields, k_s [N m/rad]) on ONE profile
-    (arrays of n samples): motor angle, speed, acceleration, torque, current, voltage,
-    copper loss and electrical power, and the spring deflection (SI).
-    `quadrant_efficiency` (bool, may be a traced 0-d array) picks the load model."""
-    c = 1.0 / k_s
+def spring_motion(d: Drive, deflection, deflection_rate, deflection_accel, angle, velocity,
+                  acceleration, torque, quadrant_efficiency: bool | Array = True
+                  ) -> dict[str, Array]:
+    """Time series of ONE candidate on ONE profile for any series spring, given its deflection
+    δ(t) [rad] and two derivatives: θ_m = N(θ_l + δ) and the model of the module docstring
+    (SI). `quadrant_efficiency` (bool, may be a traced 0-d array) picks the load model."""
     n_ = d.ratio
-    deflection = c * torque
     theta_m = n_ * (angle + deflection)
-    omega_m = n_ * (velocity + c * torque_rate)
-    alpha_m = n_ * (acceleration + c * torque_accel)
+    omega_m = n_ * (velocity + deflection_rate)
+    alpha_m = n_ * (acceleration + deflection_accel)
     backdriven = jnp.logical_and(quadrant_efficiency, torque * omega_m < 0)
     load = (torque / n_) * jnp.where(backdriven, d.efficiency_backward,
                                      1.0 / d.efficiency_forward)
@@ -143,11 +141,25 @@ def trajectories(d: Drive, k_s: Array, angle, velocity, acceleration, torque, to
             "mechanical_power": tau_m * omega_m}
 
 
+def trajectories(d: Drive, k_s: Array, angle, velocity, acceleration, torque, torque_rate,
+                 torque_accel, quadrant_efficiency: bool | Array = True) -> dict[str, Array]:
+    """Time series of ONE candidate with a linear spring k_s [N m/rad] (δ = τ_l/k_s) on ONE
+    profile (arrays of n samples): see `spring_motion`."""
+    c = 1.0 / k_s
+    return spring_motion(d, c * torque, c * torque_rate, c * torque_accel, angle, velocity,
+                         acceleration, torque, quadrant_efficiency)
+
+
 def profile_summary(d: Drive, k_s: Array, angle, velocity, acceleration, torque, torque_rate,
                     torque_accel, period, quadrant_efficiency: bool = True) -> dict[str, Array]:
     """Scalar figures of ONE candidate on ONE profile (SI; temperatures in °C)."""
     tr = trajectories(d, k_s, angle, velocity, acceleration, torque, torque_rate,
                       torque_accel, quadrant_efficiency)
+    return motion_summary(d, tr, period)
+
+
+def motion_summary(d: Drive, tr: dict[str, Array], period: Array) -> dict[str, Array]:
+    """Scalar figures of ONE candidate's time series `tr` (`spring_motion`) over one period."""
     p_el = tr["electrical_power"]
     rise = d.thermal_resistance * periodic_first_order(tr["copper_loss"], period,
                                                        d.winding_time_constant)
@@ -158,7 +170,7 @@ def profile_summary(d: Drive, k_s: Array, angle, velocity, acceleration, torque,
               jnp.abs(tr["deflection"]), p_el, jnp.abs(tr["mechanical_power"]),
               p_el, jnp.maximum(p_el, 0.0), tr["current"] ** 2)
     r = dict(zip(peaks + sums, _max_and_sum(values, len(peaks)), strict=True))
-    n = angle.shape[-1]
+    n = p_el.shape[-1]
     ms = r.pop("mean_square_current") / n
     return {**{k: r[k] for k in peaks},
             "peak_temperature": d.ambient_C + jnp.max(rise),

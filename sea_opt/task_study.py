@@ -126,8 +126,17 @@ def spring_design(s, pair: int, peak_power_weight: float = 0.0) -> dict:
                                   peak_power_weight_J_per_W=peak_power_weight)
     c = ds.combos[pair]
     saving = (lin.energy_J - nl.energy_J) / lin.energy_J if lin.energy_J > 0 else float("nan")
+    full = {}
+    for name, sp in (("nonlinear", nl), ("linear", lin)):
+        if sp.status.startswith("optimal"):
+            g, summ = nonlinear_spring.evaluate_table(di, prof, sp.torque_knots,
+                                                      sp.deflection_knots,
+                                                      ds.task.quadrant_efficiency)
+            full[name] = {"energy_J": float(np.mean(np.asarray(summ["energy_regen"]))),
+                          "margins": {n: float(x) for n, x in
+                                      zip(task.TASK_CONSTRAINTS, np.asarray(g), strict=True)}}
     return {"pair": pair, "motor": c.motor, "transmission": c.transmission,
-            "nonlinear": nl, "linear": lin, "saving_fraction": saving}
+            "nonlinear": nl, "linear": lin, "saving_fraction": saving, "full_model": full}
 
 
 def compute(s, chosen) -> TaskResults:
@@ -181,5 +190,8 @@ def write(out: Path, s, chosen) -> tuple[TaskResults, dict]:
             "energy_best_linear_J": sp["linear"].energy_J,
             "saving_fraction": sp["saving_fraction"],
             "model": "sea_opt.compliance model (one efficiency on the load torque, viscous "
-                     "friction), same limits for both springs"}
+                     "friction), same limits for both springs",
+            "full_model": {**sp["full_model"], "note": (
+                "both springs through the full task model (efficiency by quadrant, Coulomb "
+                "friction): energy per cycle and the task margins (<= 0 met)")}}
     return r, block

@@ -120,3 +120,20 @@ def test_sweep_margins_and_objectives_carry_the_task(shipped):
                                s.space.task.quadrant_efficiency)
     # The sweep's kernel calls the same one-candidate task kernel: identical up to rounding.
     np.testing.assert_allclose(margins[:, -4:], np.asarray(want), rtol=1e-12, atol=1e-15)
+
+
+def test_a_linear_table_through_the_full_model_is_the_linear_spring():
+    prof = task.stack_profiles([sinusoid(1.1, 64, 0.3, 60.0, 0.9),
+                                sinusoid(0.9, 64, 0.2, 80.0, 1.3)])
+    d = small_drive()
+    d = task.Drive(**{**vars(d), "efficiency_backward": jnp.asarray(0.6),
+                      "coulomb": jnp.asarray(0.02)})
+    knots = nonlinear_spring.torque_knots(prof, 9)
+    k = 350.0
+    g_tab, s_tab = nonlinear_spring.evaluate_table(d, prof, knots, knots / k)
+    g_lin, _, s_lin = task.evaluate_one(d, jnp.asarray(k), prof)
+    # Interpolating a straight line is exact and the spectral derivative of c τ is c τ̇ for a
+    # sampled sinusoid: the two paths agree to rounding.
+    np.testing.assert_allclose(np.asarray(g_tab), np.asarray(g_lin), rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(s_tab["energy_regen"]),
+                               np.asarray(s_lin["energy_regen"]), rtol=1e-9)

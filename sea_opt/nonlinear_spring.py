@@ -14,7 +14,8 @@ inertial term J α_m ω_m has a zero quadratic part. Constraints: φ monotone wi
 stiffness in [k_min, k_max] (Δφ_j between Δτ_j/k_max and Δτ_j/k_min); |τ_m| ≤ the torque
 limit; |V| ≤ V_bus; |δ| ≤ travel; winding temperature T_amb + R_th·H(R τ_m²/K_t²) ≤ T_max at
 every sample (H: the thermal node's periodic filter as a matrix, its tiny negative entries from
-the trigonometric interpolation clipped to 0, which only tightens the limit). Optional peak-power
+the trigonometric interpolation clipped to 0, which only tightens the limit); every limit is
+tightened by LIMIT_SHRINK (1e-7) against the solver's tolerance. Optional peak-power
 term: weight × V_bus × max|i|, an upper bound of the peak electrical power drawn (|V| ≤ V_bus),
 convex in φ. The best linear spring is the same problem with φ = c τ.
 """
@@ -26,6 +27,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .task import Drive, Profiles, margins, motion_summary, periodic_first_order, spring_motion
+
+LIMIT_SHRINK = 1e-7
+"""The actuator limits of the convex problems are tightened by this fraction, so that the
+solver's tolerance (about 1e-9 relative) cannot put a solution over a limit it touches."""
 
 
 def spectral_derivative_matrix(n: int, period_s: float) -> np.ndarray:
@@ -132,8 +137,9 @@ def design(d: Drive, prof: Profiles, k_min: float, k_max: float, knot_count: int
     knots = torque_knots(prof, knot_count)
     phi, parts, g = _pieces(d, prof, knots, linear)
     kt = g["torque_constant"]
-    torque_limit = min(g["peak_torque"], kt * g["current_limit"])
-    rise = g["winding_max_C"] - g["ambient_C"]
+    inside = 1.0 - LIMIT_SHRINK
+    torque_limit = inside * min(g["peak_torque"], kt * g["current_limit"])
+    rise = inside * (g["winding_max_C"] - g["ambient_C"])
     cons = []
     if linear:
         cons += [phi >= 1.0 / k_max, phi <= 1.0 / k_min]
@@ -146,9 +152,9 @@ def design(d: Drive, prof: Profiles, k_min: float, k_max: float, knot_count: int
     for q in parts:
         tau_m, omega_m = q["tau_m"], q["omega_m"]
         volt = g["resistance"] * tau_m / kt + kt * omega_m
-        cons += [cp.abs(tau_m) <= torque_limit, cp.abs(volt) <= g["bus_voltage"]]
+        cons += [cp.abs(tau_m) <= torque_limit, cp.abs(volt) <= inside * g["bus_voltage"]]
         if np.isfinite(g["max_deflection"]):
-            cons.append(cp.abs(q["delta"]) <= g["max_deflection"])
+            cons.append(cp.abs(q["delta"]) <= inside * g["max_deflection"])
         h = thermal_filter_matrix(q["n"], q["period"], g["winding_time_constant"])
         scale = g["thermal_resistance"] * g["resistance"] / kt**2
         cons.append(scale * (h @ cp.square(tau_m)) <= rise)

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 from .errors import Interrupted, UserError
 
-COMMANDS = ("evaluate", "run", "catalog", "fit", "simulate")
+COMMANDS = ("evaluate", "run", "report", "catalog", "fit", "simulate")
 """Subcommand modules under sea_opt.commands, in the order `--help` lists them."""
 
 

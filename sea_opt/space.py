@@ -33,6 +33,9 @@ spring_mass_coeff c [kg N/m] of the spring-mass model m_spring = c/k_s (0: the s
 is the fixed part in `mass`); spring_mass_fraction: share of m_spring in m_m; then the
 transmission's ratings at the output (sea_opt.constraints.Ratings, inf: unrated)."""
 
+UNBOUNDED_FIELDS = ("k_t",) + RATING_FIELDS
+"""Combo fields for which +inf is meaningful (rigid transmission, no rating)."""
+
 
 @dataclass(frozen=True)
 class Combo:

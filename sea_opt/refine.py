@@ -1229,6 +1229,7 @@ def design_rows(s: sweep.Setup, combo: np.ndarray, values: np.ndarray,
     ds = s.space
     ff = format_float
     rows = []
+    tc = sweep.task_cells(s, combo, values[:, 0])
     for r in range(combo.size):
         c = ds.combos[combo[r]]
         mt = metrics[r]
@@ -1241,7 +1242,7 @@ def design_rows(s: sweep.Setup, combo: np.ndarray, values: np.ndarray,
             ff(k_s), ff(g1), ff(g2), ff(m_m), ff(c.b_m), ff(c.F_sat), ff(c.V_sat),
             ff(c.F_cont), ff(mass), ff(mt[0] / TWO_PI), ff(mt[1] / TWO_PI),
             *[ff(x) for x in mt[2:9]], ff(mt[9] / TWO_PI), ff(mt[10] / TWO_PI), ff(mt[11]),
-            ff(mt[12]), ff(mt[13]), ff(mt[14]),
+            ff(mt[12]), ff(mt[13]), ff(mt[14]), *tc[r],
             *[ff(x) if np.isfinite(x) else ("-inf" if x < 0 else "") for x in g[r]],
             model.describe_status(int(status[r])),
         ])

@@ -1114,6 +1114,32 @@ def _cell(x) -> str:
     return format_float(x)
 
 
+TASK_COLUMNS = {"task_energy_per_cycle": "task_energy_per_cycle_J",
+                "task_energy_per_cycle_no_regen": "task_energy_per_cycle_no_regen_J",
+                "task_peak_electrical_power": "task_peak_electrical_power_W",
+                "task_rms_current": "task_rms_current_A"}
+"""pareto.csv columns of the [task] objectives (sea_opt.task), with their units."""
+
+
+def task_columns(s: Setup) -> list[str]:
+    """The [task] objective columns of pareto.csv ([] without a [task] section)."""
+    return list(TASK_COLUMNS.values()) if s.space.task is not None else []
+
+
+def task_cells(s: Setup, combo: np.ndarray, k_s: np.ndarray) -> list[list[str]]:
+    """The [task] objective cells of designs (pair index, k_s [N m/rad]), by the task kernel
+    the sweep's kernel calls; one empty list per design without a [task] section."""
+    combo = np.asarray(combo, dtype=np.int64)
+    if s.space.task is None or combo.size == 0:
+        return [[] for _ in range(combo.size)]
+    a = space.device_arrays(s.space)
+    _, obj, _ = task_eval.evaluate(a["task_drive"].take(jnp.asarray(combo)),
+                                   jnp.asarray(k_s, dtype=jnp.float64), a["task_profiles"],
+                                   s.space.task.quadrant_efficiency)
+    obj = {n: np.asarray(v) for n, v in obj.items()}
+    return [[format_float(float(obj[n][r])) for n in TASK_COLUMNS] for r in range(combo.size)]
+
+
 def design_rows(s: Setup, index: np.ndarray, vr=None) -> tuple[list[str], list[list[str]]]:
     """pareto.csv header and rows: design variables in user units, lumped plant, metrics,
     margins, objectives; with a sea_opt.verify.VerifyResult also the rollout metrics, margins
@@ -1131,9 +1157,10 @@ def design_rows(s: Setup, index: np.ndarray, vr=None) -> tuple[list[str], list[l
                "omega_n_hz", "omega_c_hz_actual", "Omega", "B", "B_emf", "Gamma", "zeta_c_actual",
                "K_p", "K_d_s", "lfb_hz", "cl_bandwidth_hz", "cl_peak",
                f"impedance_max_{u['stiff']}", f"stiction_error_{u['force']}", "dynamic_range",
-               *[f"g_{n}" for n in s.constraint_names], "status"])
+               *task_columns(s), *[f"g_{n}" for n in s.constraint_names], "status"])
     rows = []
     ff = format_float
+    tc = task_cells(s, ic, ds.k_s[ik])
     for r in range(index.size):
         combo = ds.combos[ic[r]]
         mt = metrics[r]
@@ -1147,7 +1174,8 @@ def design_rows(s: Setup, index: np.ndarray, vr=None) -> tuple[list[str], list[l
             ff(combo.V_sat), ff(combo.F_cont), ff(mass),
             ff(mt[0] / TWO_PI), ff(mt[1] / TWO_PI), *[ff(x) for x in mt[2:9]],
             ff(mt[9] / TWO_PI), ff(mt[10] / TWO_PI), ff(mt[11]), ff(mt[12]), ff(mt[13]),
-            ff(mt[14]), *[ff(x) if np.isfinite(x) else ("-inf" if x < 0 else "") for x in g[r]],
+            ff(mt[14]), *tc[r],
+            *[ff(x) if np.isfinite(x) else ("-inf" if x < 0 else "") for x in g[r]],
             model.describe_status(int(status[r])),
         ])
     if vr is not None:

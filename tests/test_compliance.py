@@ -137,3 +137,15 @@ def test_a_linear_table_through_the_full_model_is_the_linear_spring():
     np.testing.assert_allclose(np.asarray(g_tab), np.asarray(g_lin), rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(np.asarray(s_tab["energy_regen"]),
                                np.asarray(s_lin["energy_regen"]), rtol=1e-9)
+
+
+def test_pareto_rows_carry_the_task_objectives(shipped):
+    s = shipped[0]
+    index = np.arange(0, s.space.size, s.space.size // 7)
+    header, rows = sweep.design_rows(s, index)
+    _, _, _, f = sweep.evaluate_indices(s, index, with_objectives=True)
+    col = header.index("task_energy_per_cycle_J")
+    got = np.array([float(r[col]) for r in rows])
+    want = f[:, s.objectives.index("task_energy_per_cycle")]
+    # Same kernel, text written as the shortest round-trip float: equal to rounding.
+    np.testing.assert_allclose(got, want, rtol=1e-12)

@@ -36,6 +36,10 @@ _COLUMN = {
     "rollout_step_overshoot": "rollout_step_overshoot",
     "rollout_step_settling_time": "rollout_step_settling_time_s",
     "rollout_impedance": "rollout_impedance_",
+    "task_energy_per_cycle": "task_energy_per_cycle_J",
+    "task_energy_per_cycle_no_regen": "task_energy_per_cycle_no_regen_J",
+    "task_peak_electrical_power": "task_peak_electrical_power_W",
+    "task_rms_current": "task_rms_current_A",
 }
 LOG_OBJECTIVES = ("impedance_max", "stiction_error", "dynamic_range", "rollout_static_error",
                   "rollout_impedance")

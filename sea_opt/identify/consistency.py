@@ -117,17 +117,16 @@ def ringing_frequency_hz(log: StepLog, span_s: float = 0.3) -> float | None:
     base = float(np.sum((y - y.mean()) ** 2)) or 1e-300
 
     def best(freqs: np.ndarray, zetas: np.ndarray) -> tuple[float, float, float]:
-        top = (math.inf, 0.0, 0.0)
-        for z in zetas:
-            for fr in freqs:
-                w = 2 * math.pi * fr
-                env = np.exp(-z * w * tt)
-                a = np.stack([np.ones_like(tt), env * np.cos(w * tt), env * np.sin(w * tt)], 1)
-                coef, *_ = np.linalg.lstsq(a, y, rcond=None)
-                ssr = float(np.sum((a @ coef - y) ** 2))
-                if ssr < top[0]:
-                    top = (ssr, fr, z)
-        return top
+        # every (ω, ζ) of the grid at once: the 3-column least squares by normal equations
+        w = 2 * math.pi * np.repeat(freqs, zetas.size)[:, None]
+        z = np.tile(zetas, freqs.size)[:, None]
+        env = np.exp(-z * w * tt[None, :])
+        a = np.stack([np.ones_like(env), env * np.cos(w * tt), env * np.sin(w * tt)], -1)
+        ata = np.einsum("gni,gnj->gij", a, a) + 1e-12 * np.eye(3)
+        coef = np.linalg.solve(ata, np.einsum("gni,n->gi", a, y)[..., None])[..., 0]
+        ssr = np.sum((np.einsum("gni,gi->gn", a, coef) - y) ** 2, axis=1)
+        k = int(np.argmin(ssr))
+        return float(ssr[k]), float(w[k, 0] / (2 * math.pi)), float(z[k, 0])
 
     f_hi = min(0.4 / dt, 500.0)
     f_lo = max(2.0 / (tt[-1] or 1.0), 1.0)

@@ -145,14 +145,19 @@ def test_file_as_out_refused(workspace, capsys):
             "--out nowhere/out", "does not exist")
 
 
-@pytest.mark.skipif(os.geteuid() == 0, reason="root may write to any folder")
-def test_unwritable_folder_refused(workspace, capsys):
+def test_unwritable_folder_refused(workspace, capsys, monkeypatch):
     locked = workspace / "locked"
     locked.mkdir()
     locked.chmod(0o500)
+    if os.geteuid() == 0:  # root writes anywhere: let access() answer as for another user
+        real = os.access
+        monkeypatch.setattr(output_paths.os, "access", lambda p, mode: real(p, mode) and
+                            Path(p).resolve() != locked.resolve())
     try:
         refused(["simulate", *SIMULATE, "--out", "locked/t.csv"], capsys, workspace,
                 "--out locked/t.csv", "not writable")
+        refused(["run", "study.toml", "--out", "locked/out", "--quiet"], capsys, workspace,
+                "--out locked/out", "not writable")
     finally:
         locked.chmod(0o700)
 
@@ -296,3 +301,32 @@ def test_error_between_the_two_renames_puts_the_previous_results_back(workspace,
     with pytest.raises(RuntimeError, match="injected"):
         main(["run", "study.toml", "--out", "out", "--quiet", "--set", "spring.k_s_count=4"])
     assert snapshot(workspace / "out") == old and leftovers(workspace) == []
+
+
+def test_full_disk_while_writing_is_one_message_and_keeps_the_previous_file(
+        workspace, capsys, monkeypatch):
+    import errno
+
+    from sea_opt import evaluate
+
+    (workspace / "c.csv").write_text(CANDIDATES)
+    (workspace / "m.csv").write_text("previous metrics\n")
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device", "m.csv")
+
+    monkeypatch.setattr(evaluate, "_evaluate_chunk", full)
+    refused(["evaluate", "c.csv", "--out", "m.csv", *EVALUATE_FLAGS], capsys, workspace,
+            "m.csv", "No space left on device")
+
+
+def test_a_file_recorded_in_a_results_folder_keeps_it_replaceable(workspace, capsys):
+    """A command that adds a file to a results folder records it in the marker; the folder
+    stays replaceable. An unrecorded addition is refused (see test_foreign_file_...)."""
+    assert main(["run", "study.toml", "--out", "mine", "--quiet"]) == 0
+    (workspace / "mine" / "report.html").write_text("<html></html>\n")
+    assert output_paths.foreign_entries(workspace / "mine") == ["report.html"]
+    output_paths.record_in_results_folder(workspace / "mine", "report.html")
+    assert output_paths.foreign_entries(workspace / "mine") == []
+    assert main(["run", "study.toml", "--out", "mine", "--quiet"]) == 0
+    assert not (workspace / "mine" / "report.html").exists()

@@ -14,6 +14,7 @@ import pytest
 from sea_opt import report
 from sea_opt.cli import main
 from sea_opt.report import data
+from sea_opt.report.page import unpack
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = ROOT / "results" / "robinson1999"
@@ -30,8 +31,9 @@ def built(tmp_path_factory):
 
 
 def _embedded(text: str) -> dict:
-    m = re.search(r'<script type="application/json" id="report-data">(.*?)</script>', text, re.S)
-    return json.loads(m.group(1).replace("<\\/", "</"))
+    m = re.search(r'<script type="application/octet-stream" id="report-data">(.*?)</script>',
+                  text, re.S)
+    return json.loads(unpack(m.group(1)))
 
 
 def test_page_is_self_contained_and_deterministic(built):

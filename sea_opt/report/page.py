@@ -21,6 +21,17 @@ _SIGNATURE = '<title>sea-opt report: '
 """Near the top of every page written here: an existing file without it is not replaced."""
 
 
+def pack(raw: bytes) -> str:
+    """gzip (mtime 0: the same bytes every time) then base64: how the page carries its data
+    and plotly.js (a third to a quarter of the size; the browser unpacks it)."""
+    return base64.b64encode(gzip.compress(raw, compresslevel=6, mtime=0)).decode()
+
+
+def unpack(text: str) -> bytes:
+    """The inverse of `pack`."""
+    return gzip.decompress(base64.b64decode(text))
+
+
 @functools.cache
 def _plotly_packed() -> str:
     """plotly.min.js, gzip (mtime 0: same bytes every time) then base64."""
@@ -30,7 +41,7 @@ def _plotly_packed() -> str:
         raise UserError("the study report needs the 'plotly' package (pip install plotly)") \
             from None
     js = Path(plotly.__file__).parent / "package_data" / "plotly.min.js"
-    return base64.b64encode(gzip.compress(js.read_bytes(), compresslevel=6, mtime=0)).decode()
+    return pack(js.read_bytes())
 
 
 def _asset(name: str) -> str:
@@ -39,7 +50,7 @@ def _asset(name: str) -> str:
 
 def render(d: dict) -> str:
     """The whole page as text."""
-    payload = json.dumps(d, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+    payload = pack(json.dumps(d, separators=(",", ":"), allow_nan=False).encode())
     title = html.escape(f"sea-opt report: {d['study']}")
     td = ("<div id='verdict'></div><div id='rollouts' class='grid4'>"
           + "".join(f"<div id='roll-{n}' class='curve'></div>"
@@ -78,7 +89,7 @@ plot sample, faded behind (the axes span the front and the feasible designs). â˜
 {td}</section>
 <section><h2>k_s intervals</h2><div id="intervals"></div></section>
 </main></div>
-<script type="application/json" id="report-data">{payload}</script>
+<script type="application/octet-stream" id="report-data">{payload}</script>
 <script type="application/octet-stream" id="plotly-gz">{_plotly_packed()}</script>
 <script>{_asset("report.js")}</script>
 </body></html>

@@ -419,14 +419,17 @@ function main(D) {
 }
 
 const BOOT = { script_ms: performance.now() };
-(async function boot() {
-  const D = JSON.parse(document.getElementById("report-data").textContent);
-  BOOT.data_parsed_ms = performance.now();
-  const packed = document.getElementById("plotly-gz").textContent.trim();
-  const bin = atob(packed);
+/* Text of a gzip + base64 block of the page (sea_opt.report.page.pack). */
+async function unpack(id) {
+  const bin = atob(document.getElementById(id).textContent.trim());
   const bytes = new Uint8Array(bin.length);
   for (let i = 0; i < bin.length; i++) bytes[i] = bin.charCodeAt(i);
-  const js = await new Response(new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"))).text();
+  return new Response(new Blob([bytes]).stream().pipeThrough(new DecompressionStream("gzip"))).text();
+}
+(async function boot() {
+  const D = JSON.parse(await unpack("report-data"));
+  BOOT.data_parsed_ms = performance.now();
+  const js = await unpack("plotly-gz");
   const s = document.createElement("script");
   s.textContent = js;
   document.head.appendChild(s);

@@ -107,3 +107,11 @@ def test_report_never_replaces_a_file_it_did_not_write(built, tmp_path, capsys):
     assert other.read_text() == "<html>mine</html>"
     assert main(["report", str(folder), "--out", str(tmp_path)]) == 2
     assert "not a regular file" in capsys.readouterr().err
+
+
+def test_rebuilt_report_is_listed_in_the_results_marker(built):
+    folder, _, _ = built
+    marker = folder / ".sea-opt-results.json"
+    if not marker.exists():
+        pytest.skip("results/robinson1999 has no marker file")
+    assert "report.html" in json.loads(marker.read_text())["files"]

@@ -233,6 +233,10 @@ def test_report_in_browser(browser, study, tmp_path):
     d.set_window_size(1600, min(int(height) + 40, 6000))  # the whole page in one shot
     d.save_screenshot(str(shot))
     d.set_window_size(1600, 2300)
+    if shot.parent == src:  # a file in a results folder: listed in its marker
+        from sea_opt.output_paths import record_in_results_folder
+
+        record_in_results_folder(src, shot.name)
 
 
 def _units(header: list[str]) -> dict[str, str]:

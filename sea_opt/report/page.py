@@ -14,6 +14,7 @@ from importlib import resources
 from pathlib import Path
 
 from ..errors import UserError
+from ..output_paths import record_in_results_folder
 from . import data
 
 REPORT_FILE = "report.html"
@@ -118,4 +119,6 @@ def build(folder: str | os.PathLike, out: str | os.PathLike | None = None) -> Pa
         os.replace(tmp, target)
     finally:
         tmp.unlink(missing_ok=True)
+    if target.parent.resolve() == folder.resolve():  # listed in the folder's marker, so a
+        record_in_results_folder(folder, target.name)  # later run may replace the folder
     return target

@@ -149,8 +149,6 @@ function main(D) {
     if ("rollout_verdict" in F) t += `<br>time domain: ${F.rollout_verdict[r]}`;
     hover.push(t + `<br><i>pareto.csv row ${r + 1}: click for details</i>`);
   }
-  const cloudHover = cloud ? cloud.pair.map((p, i) => `${pairNames[p] || ""}<br>k_s ${fmt(cloud.k_s[i], 4)} ${U.stiff}<br>` +
-    (cloud.feasible[i] ? "feasible" : "infeasible (plot sample)")) : [];
 
   // ---- pairwise views -------------------------------------------------------------------
   const pairs = [];
@@ -189,14 +187,15 @@ function main(D) {
     const cx = cloudIdx.get(ox.name), cy = cloudIdx.get(oy.name);
     const hasCloud = cloud && cx !== undefined && cy !== undefined;
     const traces = [];
-    // WebGL for the sample clouds (up to 10^4 points per view), SVG for the front.
+    // Hover and click belong to the front: the background clouds never take them.
+    // WebGL for the background clouds (up to 10^4 points per view), SVG for the front.
     if (hasCloud) {
       traces.push({ type: "scattergl", mode: "markers", name: "infeasible (sample)", x: infeas.map((k) => cloud.f[cx][k]),
-        y: infeas.map((k) => cloud.f[cy][k]), text: infeas.map((k) => cloudHover[k]), hoverinfo: "text",
+        y: infeas.map((k) => cloud.f[cy][k]), hoverinfo: "skip",
         marker: { size: 3, color: "#bbbbbb", opacity: 0.25 } });
       traces.push({ type: "scattergl", mode: "markers", name: "feasible, colour = pair",
-        x: feas.map((k) => cloud.f[cx][k]), y: feas.map((k) => cloud.f[cy][k]), text: feas.map((k) => cloudHover[k]),
-        hoverinfo: "text", marker: { size: 4, color: feas.map((k) => pairColour(cloud.pair[k])), opacity: 0.45 } });
+        x: feas.map((k) => cloud.f[cx][k]), y: feas.map((k) => cloud.f[cy][k]),
+        hoverinfo: "skip", marker: { size: 4, color: feas.map((k) => pairColour(cloud.pair[k])), opacity: 0.45 } });
     }
     traces.push({ type: "scatter", mode: "markers", name: `Pareto front (${rows.length} shown of ${nFront})`, uid: "front",
       x: rows.map((r) => X[r]), y: rows.map((r) => Y[r]), customdata: rows, text: rows.map((r) => hover[r]),

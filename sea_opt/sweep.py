@@ -29,13 +29,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import catalog, constraints, model, pareto, space
+from . import catalog, constraints, model, pareto, space, spring_mass, task_config, transmission
+from . import task as task_eval
 from ._types import TWO_PI
 from .errors import ConfigError, UserError
-from .hardware import Gearbox, Plant, Spring
+from .hardware import Gearbox, Plant, Spring, motor_envelope
 from .io import atomic_directory, format_float
 from .study import StudySummary, config_hash
 from .sweep_config import OBJECTIVES, resolve
+from .transmission import series_stiffness
 
 CONSTRAINT_NAMES = tuple(constraints.CONSTRAINTS)
 METRIC_NAMES = ("omega_n", "omega_c", "Omega", "B", "B_emf", "Gamma", "zeta_c", "K_p", "K_d",
@@ -64,11 +66,14 @@ class Setup:
     stability constraint is then applied), else None."""
     verify: object = None
     """sea_opt.verify.VerifySettings when [verify] is on (the time-domain stage), else None."""
+    doubtful: dict | None = None
+    """Swept part name → the catalog's doubtful-value note (summary.json doubtful_parts)."""
 
     @property
     def constraint_names(self) -> tuple[str, ...]:
         extra = ("sampled_loop_stability",) if self.controller is not None else ()
-        return CONSTRAINT_NAMES + extra
+        tasks = task_config.TASK_CONSTRAINTS if self.space.task is not None else ()
+        return CONSTRAINT_NAMES + extra + tasks
 
 
 def design_space_hash(ds: space.DesignSpace, peak_current_A: float | None = None) -> str:
@@ -80,6 +85,8 @@ def design_space_hash(ds: space.DesignSpace, peak_current_A: float | None = None
     for axis in (ds.k_s, ds.g1, ds.g2):
         h.update(np.ascontiguousarray(axis, dtype=np.float64).tobytes())
     h.update(ds.gain_mode.encode())
+    if ds.task is not None:
+        h.update(ds.task.digest())
     if peak_current_A is not None:
         h.update(f"peak_current_A={float(peak_current_A)!r}".encode())
     return h.hexdigest()
@@ -96,6 +103,69 @@ def cap_peak_current(m: catalog.CatalogMotor, peak_current_A: float) -> catalog.
                                 continuous_torque_N_m=min(m.motor.continuous_torque_N_m, limit))
     return dataclasses.replace(m, motor=motor, peak_torque_basis=(
         f"K_t x {peak_current_A!r} A amplifier peak current (below the {m.peak_torque_basis})"))
+
+
+def at_bus_voltage(m: catalog.CatalogMotor, bus_voltage_V: float) -> catalog.CatalogMotor:
+    """The motor on a drive bus of `bus_voltage_V` [V] (hardware.motor_envelope): no-load
+    speed V/K_t [rad/s], peak torque min(T_peak, K_t V/R) [N m] (continuous torque capped
+    likewise); the bases say so."""
+    tau0, omega0 = motor_envelope(m.motor, bus_voltage_V, m.terminal_resistance_ohm)
+    motor = dataclasses.replace(m.motor, peak_torque_N_m=tau0, no_load_speed_rad_s=omega0,
+                                continuous_torque_N_m=min(m.motor.continuous_torque_N_m, tau0))
+    peak_basis = m.peak_torque_basis if tau0 >= m.motor.peak_torque_N_m else (
+        f"stall torque K_t x {bus_voltage_V!r} V / R (below the {m.peak_torque_basis})")
+    return dataclasses.replace(m, motor=motor, peak_torque_basis=peak_basis, speed_basis=(
+        f"no-load speed {bus_voltage_V!r} V / K_t (bus voltage; printed: {m.speed_basis})"))
+
+
+def _spring_mass_coefficient(sp: dict, r: dict, rotary: bool) -> float:
+    """C [kg N/m or kg N m/rad] of the spring-mass model m = C/k_s (sea_opt.spring_mass) from
+    the resolved [spring] and [requirements] sections; 0 for kind 'fixed'."""
+    if sp["kind"] == "fixed":
+        return 0.0
+    unit = "N_m" if rotary else "N"
+    force = sp[f"design_force_{unit}"]
+    if force is None:
+        peak = r["peak_torque_N_m"] if rotary else r["peak_force_N"]
+        force = peak if peak > 0 else (r["torque_required_N_m"] if rotary
+                                       else r["force_required_N"])
+    shear = sp["kind"] in spring_mass.SHEAR_KINDS
+    modulus = sp["modulus_GPa"] * 1e9 if sp["modulus_GPa"] is not None else (
+        spring_mass.MUSIC_WIRE.modulus_Pa if shear else None)
+    stress = sp["allowable_stress_MPa"] * 1e6 if sp["allowable_stress_MPa"] is not None else (
+        spring_mass.MUSIC_WIRE.allowable_stress_Pa if shear else None)
+    material = spring_mass.SpringMaterial(modulus_Pa=modulus, allowable_stress_Pa=stress,
+                                          density_kg_m3=sp["density_kg_m3"])
+    return spring_mass.mass_coefficient(sp["kind"], force, material)
+
+
+def _screws(t: dict, path: Path) -> list[tuple]:
+    """(Ballscrew, lead_mm, ratings, k_t, doubtful note) of the study's screws: the `leads_mm`
+    list (solid steel shaft of screw_diameter_mm, no ratings) or catalog `ballscrews` rows
+    (their own diameter, nut mass where printed, efficiencies, ratings, axial stiffness)."""
+    if t["leads_mm"] is not None:
+        leads = catalog.load_leads_mm() if t["leads_mm"] == "catalog" else t["leads_mm"]
+        return [(space.screw(lead, t["efficiency"], t["screw_diameter_mm"],
+                             t["screw_length_mm"], t["nut_mass_g"] * 1e-3,
+                             t["viscous_friction_N_s_per_m"]), float(lead), None, math.inf, "")
+                for lead in leads]
+    rows = catalog.load_ballscrews()
+    if t["ballscrews_csv"]:
+        rows.update(catalog.load_ballscrews(_paths(path, t["ballscrews_csv"])))
+    names = _select(t["ballscrews"], rows, "ballscrew", "transmission.ballscrews", path)
+    out = []
+    for name in names:
+        b = rows[name]
+        nut_g = b.nut_mass_g if b.nut_mass_g is not None else t["nut_mass_g"]
+        eff = b.efficiency_forward if b.efficiency_forward is not None else t["efficiency"]
+        screw = dataclasses.replace(
+            space.screw(b.lead_mm, eff, b.nominal_diameter_mm, t["screw_length_mm"],
+                        nut_g * 1e-3, t["viscous_friction_N_s_per_m"]),
+            name=name, backdrive_efficiency=b.efficiency_backdrive)
+        ratings, k_t = transmission.ballscrew_ratings(b, t["screw_length_mm"],
+                                                      t["screw_mounting"])
+        out.append((screw, b.lead_mm, ratings, k_t, b.doubtful))
+    return out
 
 
 def _paths(cfg_path: Path, value: str) -> Path:
@@ -130,10 +200,15 @@ def setup(config: dict, path: Path) -> Setup:
     if not motors:
         raise ConfigError(f"{path}: parts: no motors (use_catalog = false and no motors_csv)")
     chosen = _select(c["parts"]["motors"], motors, "motor", "parts.motors", path)
+    if c["parts"]["bus_voltage_V"] is not None:
+        motors = {n: at_bus_voltage(motors[n], c["parts"]["bus_voltage_V"]) for n in chosen}
     if c["parts"]["peak_current_A"] is not None:
         motors = {n: cap_peak_current(motors[n], c["parts"]["peak_current_A"]) for n in chosen}
     sp, r, t = c["spring"], c["requirements"], c["transmission"]
+    spring_coeff = _spring_mass_coefficient(sp, r, rotary)
     combos = []
+    task_fields = []  # per pair, with a [task] section (sea_opt.task_config)
+    doubtful: dict[str, str] = {}
     if rotary:
         boxes = catalog.load_gearboxes()
         if t["gearboxes_csv"]:
@@ -151,7 +226,16 @@ def setup(config: dict, path: Path) -> Setup:
                 box = Gearbox(name=gname, ratio=gb.ratio, efficiency=eff,
                               inertia_kg_m2=gb.input_inertia_kg_m2, mass_kg=gb.mass_kg,
                               viscous_friction_N_m_s_per_rad=t["viscous_friction_N_m_s_per_rad"])
-                combos.append(space.make_combo(motors[mname].motor, box, spring, 0.0, None))
+                ratings, k_t = transmission.gearbox_ratings(gb.ratings, gb.ratio,
+                                                            r["torque_required_N_m"])
+                if gb.doubtful:
+                    doubtful[gname] = gb.doubtful
+                combos.append(_combo(path, c, motors[mname], box, spring, 0.0, None,
+                                     ratings=ratings, k_t=k_t, spring_mass_coeff=spring_coeff))
+                if "task" in c:
+                    task_fields.append(task_config.drive_fields(
+                        motors[mname], box, c["task"], math.radians(sp["max_deflection_deg"]),
+                        path, c["parts"]["bus_voltage_V"]))
         k_lo, k_hi = sp["k_s_min_N_m_per_rad"], sp["k_s_max_N_m_per_rad"]
         travel = math.radians(sp["max_deflection_deg"])
         req = model.Requirements(force_required=r["torque_required_N_m"],
@@ -165,18 +249,19 @@ def setup(config: dict, path: Path) -> Setup:
             impedance_max=r["impedance_max_N_m_per_rad"], peak_force=r["peak_torque_N_m"],
             task_speed=r["task_speed_rad_per_s"], rms_force=r["rms_torque_N_m"], travel=travel,
             zeta_min=r["zeta_c_min"], zeta_max=r["zeta_c_max"],
-            force_at_speed=float(r["force_at_speed"]))
+            force_at_speed=float(r["force_at_speed"]),
+            average_speed=r["average_speed_rad_per_s"])
         resolution = math.radians(r["sensor_resolution_deg"])
     else:
-        leads = catalog.load_leads_mm() if t["leads_mm"] == "catalog" else t["leads_mm"]
         spring = Spring(k_s_N_per_m=1.0, mass_kg=sp["mass_g"] * 1e-3, max_deflection_m=1.0)
+        screws = _screws(t, path)
+        doubtful.update({sc[0].name: sc[4] for sc in screws if sc[4]})
         for mname in chosen:
-            for lead in leads:
-                s = space.screw(lead, t["efficiency"], t["screw_diameter_mm"],
-                                t["screw_length_mm"], t["nut_mass_g"] * 1e-3,
-                                t["viscous_friction_N_s_per_m"])
-                combos.append(space.make_combo(motors[mname].motor, s, spring,
-                                               sp["effective_mass_fraction"], float(lead)))
+            for screw, lead, ratings, k_t, _ in screws:
+                combos.append(_combo(path, c, motors[mname], screw, spring,
+                                     sp["effective_mass_fraction"], lead,
+                                     ratings=ratings, k_t=k_t,
+                                     spring_mass_coeff=spring_coeff))
         k_lo, k_hi = sp["k_s_min_N_per_m"], sp["k_s_max_N_per_m"]
         travel = sp["max_deflection_mm"] * 1e-3
         band = r["impedance_band_hz"] if r["impedance_band_hz"] is not None \
@@ -190,7 +275,10 @@ def setup(config: dict, path: Path) -> Setup:
             impedance_max=r["impedance_max_N_per_m"], peak_force=r["peak_force_N"],
             task_speed=r["task_speed_m_per_s"], rms_force=r["rms_force_N"], travel=travel,
             zeta_min=r["zeta_c_min"], zeta_max=r["zeta_c_max"],
-            force_at_speed=float(r["force_at_speed"]))
+            force_at_speed=float(r["force_at_speed"]),
+            average_speed=r["average_speed_m_per_s"], life_h=r["life_h"],
+            life_mean_force=(r["life_mean_force_N"] if r["life_mean_force_N"] is not None
+                             else r["rms_force_N"]))
         resolution = r["sensor_resolution_mm"] * 1e-3
     g = c["gains"]
     if g["mode"] == "targets":
@@ -199,8 +287,17 @@ def setup(config: dict, path: Path) -> Setup:
     else:
         g1 = np.array(g["K_p"], dtype=np.float64)
         g2 = np.array(g["K_d_s"], dtype=np.float64)
+    try:
+        _check_axis_sizes(c, len(combos), g1.size * g2.size)
+    except UserError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+    task = None
+    if "task" in c:
+        task = task_config.TaskData(drive=task_config.drive_table(task_fields),
+                                    profiles=tuple(task_config.profiles(c["task"], path)),
+                                    quadrant_efficiency=c["task"]["quadrant_efficiency"])
     ds = space.DesignSpace(combos=tuple(combos), k_s=space.log_grid(k_lo, k_hi, sp["k_s_count"]),
-                           gain_mode=g["mode"], g1=g1, g2=g2)
+                           gain_mode=g["mode"], g1=g1, g2=g2, task=task)
     controller = None
     if c["controller"]["sample_rate_hz"] is not None:
         try:
@@ -217,9 +314,105 @@ def setup(config: dict, path: Path) -> Setup:
 
     resolution = sensor_resolution(c, rotary, resolution)
     vs = verify.settings(c, path, rotary, req, lim)
+    _check_stage_sizes(c, path, controller, vs)
+    doubtful.update({n: motors[n].doubtful for n in chosen if motors[n].doubtful})
     return Setup(config=c, path=path, space=ds, req=req, lim=lim, sensor_resolution=resolution,
                  objectives=tuple(c["objectives"]["names"]), rotary=rotary,
-                 motors={n: motors[n] for n in chosen}, controller=controller, verify=vs)
+                 motors={n: motors[n] for n in chosen}, controller=controller, verify=vs,
+                 doubtful=doubtful)
+
+
+def _combo(path: Path, c: dict, motor: catalog.CatalogMotor, transmission, spring: Spring,
+           fraction: float, lead_mm: float | None, **extra) -> space.Combo:
+    """space.make_combo (`extra`: its ratings, k_t, spring_mass_coeff), with a figure that
+    overflows the lumped plant (a catalog cell of 1e308) reported as the motor's row, not a
+    traceback. Ratings and k_t may be inf (unrated, rigid)."""
+    where = c["parts"]["motors_csv"] or "the shipped catalog"
+    head = f"{path}: motor {motor.motor.name!r} ({where}) with {transmission.name}"
+    try:
+        combo = space.make_combo(motor.motor, transmission, spring, fraction, lead_mm,
+                                 **extra)
+    except (ValueError, OverflowError) as exc:
+        raise ConfigError(f"{head}: the lumped plant is out of range ({exc}); check that "
+                          "row's figures") from None
+    big = float(np.finfo(np.float32).max)
+    # The lumped plant's own figures; stiffness and ratings may be inf by design (rigid, no
+    # rating).
+    for name in ("m_m", "b_m", "F_sat", "V_sat", "F_cont", "mass"):
+        value = getattr(combo, name)
+        if name in space.UNBOUNDED_FIELDS and value == math.inf:
+            continue
+        if not abs(value) < big:
+            raise ConfigError(f"{head}: lumped {name} = {value:.3g} is outside the float32 "
+                              f"range (the time-domain stage runs in float32); check that "
+                              "row's figures")
+    return combo
+
+
+def _check_axis_sizes(c: dict, n_combos: int, n_gains: int) -> None:
+    """Refuse a design space whose axes cannot be held (the candidates themselves stream:
+    memory is set by outputs.chunk_size, not by their count)."""
+    from . import jobsize
+
+    n_k = c["spring"]["k_s_count"]
+    # The k_s axis lives on the host and the device, and np.geomspace makes two temporaries.
+    jobsize.check_memory(f"spring.k_s_count = {n_k}", 4.0 * 8.0 * n_k,
+                         f"the k_s axis of {n_k} float64 values, on the host and the device")
+    n = n_combos * n_k * n_gains
+    if n >= 2**62:
+        raise UserError(f"spring.k_s_count = {n_k}: {n_combos} pairs x {n_k} x {n_gains} "
+                          f"gain points = {n:.3g} candidates; at most 2^62 can be indexed")
+    jobsize.check_memory(f"outputs.chunk_size = {c['outputs']['chunk_size']}",
+                         2000.0 * min(c["outputs"]["chunk_size"], n),
+                         "about 2 kB of metrics, margins and objectives per candidate in a chunk")
+
+
+def _check_stage_sizes(c: dict, path: Path, controller, vs) -> None:
+    """Refuse sampled-loop and time-domain settings whose programs cannot fit in memory."""
+    from . import jobsize
+
+    try:
+        if controller is not None:
+            jobsize.check_delay("controller.delay_samples", controller.delay_samples,
+                                c["outputs"]["chunk_size"])
+        if vs is not None:
+            jobsize.check_substeps("verify.substeps", vs.controller.substeps)
+            jobsize.check_delay("verify.delay_samples", vs.controller.delay_samples,
+                                vs.chunk_size)
+            nyquist = vs.controller.sample_rate_hz / 2.0
+            for name, key, f in (("sine", "verify.sine_frequency_hz", vs.sine.frequency_hz),
+                                 ("impedance", "verify.impedance_frequency_hz",
+                                  vs.impedance.frequency_hz)):
+                if name in vs.scenarios and f >= nyquist:
+                    raise UserError(f"{key} = {f:g}: at or above the Nyquist frequency "
+                                    f"{nyquist:g} Hz of the {vs.controller.sample_rate_hz:g} Hz "
+                                    "controller; the sampled loop would see an alias; lower "
+                                    "it or raise verify.sample_rate_hz")
+    except UserError as exc:
+        raise ConfigError(f"{path}: {exc}") from None
+
+
+def time_estimate_s(s: Setup) -> tuple[float, str]:
+    """Rough wall time of the sweep and the time-domain stage [s], and how it was reckoned."""
+    from . import jobsize
+
+    n = s.space.size
+    sweep_s = n / jobsize.CLOSED_FORM_PER_S
+    parts = [f"{n:,} candidates"]
+    if s.controller is not None:
+        sweep_s += jobsize.eigen_seconds(s.controller.delay_samples, n)
+        parts.append(f"a {4 + s.controller.delay_samples}-state eigenproblem each")
+    vs = s.verify
+    if vs is not None:
+        designs = min(n, vs.max_candidates)
+        scenarios = {"step": vs.step, "sine": vs.sine, "impedance": vs.impedance,
+                     "stiction": vs.stiction}
+        steps = sum(vs.controller.steps(scenarios[name].horizon_s) for name in vs.scenarios)
+        sweep_s += designs * steps * vs.controller.substeps / jobsize.ROLLOUT_SUBSTEPS_PER_S
+        sweep_s += jobsize.eigen_seconds(vs.controller.delay_samples, designs)
+        parts.append(f"up to {designs:,} designs x {steps:,} control steps x "
+                     f"{vs.controller.substeps} sub-steps in the time domain")
+    return sweep_s, ", ".join(parts)
 
 
 def sensor_resolution(c: dict, rotary: bool, legacy: float) -> np.ndarray:
@@ -249,14 +442,17 @@ def candidate(index, arrays: dict, shape: tuple[int, int, int, int], targets: bo
     ic, ik, i1, i2 = space.decode(index, shape)
     p = space.gather(arrays, ic)
     k_s = arrays["k_s"][ik]
-    plant = Plant(m_m=p["m_m"], b_m=p["b_m"], k_s=k_s, F_sat=p["F_sat"], V_sat=p["V_sat"])
+    spring_mass = space.spring_mass(p, k_s)
+    plant = Plant(m_m=p["m_m"] + p["spring_mass_fraction"] * spring_mass, b_m=p["b_m"],
+                  k_s=series_stiffness(k_s, p["k_t"]), F_sat=p["F_sat"], V_sat=p["V_sat"])
     a, b = arrays["g1"][i1], arrays["g2"][i2]
     if targets:  # static Python flag (the study's gain mode), not a traced value
         gains = model.gains_for(plant, a, b)
     else:
         gains = model.Gains(K_p=a, K_d=b)
     m = model.metrics(plant, gains, req)
-    cand = constraints.Candidate(plant=plant, gains=gains, metrics=m, continuous_force=p["F_cont"])
+    cand = constraints.Candidate(plant=plant, gains=gains, metrics=m, continuous_force=p["F_cont"],
+                                 ratings=space.ratings_of(p), spring_k_s=k_s)
     g = constraints.margins(cand, lim)
     if controller is not None:  # static: the study's choice, not a traced value
         from .rollout import sampled_spectral_radius_one
@@ -271,11 +467,16 @@ def candidate(index, arrays: dict, shape: tuple[int, int, int, int], targets: bo
                          gains.K_p, gains.K_d, m.lfb, m.cl_bandwidth, m.cl_peak,
                          m.impedance_max, m.stiction_error, dyn])
     objectives = {
-        "actuator_mass": p["mass"], "large_force_bandwidth": m.lfb / TWO_PI,
+        "actuator_mass": p["mass"] + spring_mass, "large_force_bandwidth": m.lfb / TWO_PI,
         "impedance_max": m.impedance_max, "stiction_error": m.stiction_error,
         "closed_loop_bandwidth": m.cl_bandwidth / TWO_PI, "dynamic_range": dyn,
         "continuous_force": p["F_cont"],
     }
+    if "task_drive" in arrays:  # static: the study has a [task] section (sea_opt.task)
+        tg, tobj, _ = task_eval.evaluate_one(arrays["task_drive"].take(ic), k_s,
+                                             arrays["task_profiles"], arrays["task_quadrant"])
+        g = jnp.concatenate([g, tg])
+        objectives.update(tobj)
     return metrics, g, status, objectives
 
 
@@ -297,6 +498,26 @@ def _batched_kernel(shape, targets: bool, objective_names: tuple[str, ...], cont
 # The sweep
 
 
+@dataclass(frozen=True)
+class PairCounts:
+    """Per (motor, transmission) pair (rows in DesignSpace.combos order): valid candidates,
+    feasible ones, and the valid ones violating each constraint (columns: constraint names)."""
+
+    valid: np.ndarray
+    feasible: np.ndarray
+    violations: np.ndarray
+
+
+def _count_pairs(st: _State, combo: np.ndarray, valid: np.ndarray, feas: np.ndarray,
+                 viol: np.ndarray) -> None:
+    """Add one chunk's per-pair counts to the running state (combo: pair of each row)."""
+    n_pairs = st.pair_valid.size
+    st.pair_valid += np.bincount(combo[valid], minlength=n_pairs)
+    st.pair_feasible += np.bincount(combo[feas], minlength=n_pairs)
+    for j in range(viol.shape[1]):
+        st.pair_violations[:, j] += np.bincount(combo[viol[:, j]], minlength=n_pairs)
+
+
 @dataclass
 class SweepResult:
     n: int
@@ -304,6 +525,7 @@ class SweepResult:
     n_feasible: int
     violations: dict[str, int]
     sole_violations: dict[str, int]
+    pair_counts: PairCounts
     front_index: np.ndarray
     front_f: np.ndarray
     sample_index: np.ndarray
@@ -389,11 +611,17 @@ def _trim_heap() -> None:
 class _State:
     """The running state of a sweep: everything a checkpoint holds and a resume restores."""
 
-    def __init__(self, n_constraints: int, n_objectives: int, collect: bool) -> None:
+    def __init__(self, n_constraints: int, n_objectives: int, collect: bool,
+                 n_pairs: int = 1) -> None:
         self.start = 0
         self.n_valid = self.n_feasible = 0
         self.violations = np.zeros(n_constraints, dtype=np.int64)
         self.sole = np.zeros(n_constraints, dtype=np.int64)
+        # Per (motor, transmission) pair: valid candidates, feasible ones, and the valid ones
+        # violating each constraint (to say which constraints emptied a pair).
+        self.pair_valid = np.zeros(n_pairs, dtype=np.int64)
+        self.pair_feasible = np.zeros(n_pairs, dtype=np.int64)
+        self.pair_violations = np.zeros((n_pairs, n_constraints), dtype=np.int64)
         self.front_i = np.empty(0, dtype=np.int64)
         self.front_f = np.empty((0, n_objectives))
         self.buf_i: list[np.ndarray] = []
@@ -413,6 +641,8 @@ class _State:
                 "evaluate_s": self.t_eval, "pareto_s": self.t_front}
         arrays = {
             "violations": self.violations, "sole_violations": self.sole,
+            "pair_valid": self.pair_valid, "pair_feasible": self.pair_feasible,
+            "pair_violations": self.pair_violations,
             "front_index": self.front_i, "front_f": self.front_f,
             "buffer_index": np.concatenate([np.empty(0, dtype=np.int64), *self.buf_i]),
             "buffer_f": np.concatenate([np.empty((0, k)), *self.buf_f]),
@@ -431,6 +661,8 @@ class _State:
         self.buffered = int(meta["buffered"])
         self.t_eval, self.t_front = float(meta["evaluate_s"]), float(meta["pareto_s"])
         self.violations, self.sole = a["violations"], a["sole_violations"]
+        self.pair_valid, self.pair_feasible = a["pair_valid"], a["pair_feasible"]
+        self.pair_violations = a["pair_violations"]
         self.front_i, self.front_f = a["front_index"], a["front_f"]
         self.buf_i, self.buf_f = [a["buffer_index"]], [a["buffer_f"]]
         self.samp_i, self.samp_f = [a["sample_index"]], [a["sample_f"]]
@@ -458,12 +690,16 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
     n = ds.size
     sharding = batching.batch_sharding(devices)
     n_dev = batching.device_count(sharding)
-    chunk = batching.plan_chunk(s.config["outputs"]["chunk_size"], max(n, 1), n_dev)
+    requested = s.config["outputs"]["chunk_size"]
+    if ds.task is not None:  # a task candidate holds P x n samples: bound the chunk's memory
+        requested = min(requested, ds.task.max_chunk)
+    chunk = batching.plan_chunk(requested, max(n, 1), n_dev)
     kernel = _batched_kernel(ds.shape, ds.gain_mode == "targets", s.objectives, s.controller)
     arrays = batching.replicate(space.device_arrays(ds), sharding)
     stride = max(1, math.ceil(n / s.config["outputs"]["plot_sample"]))
     names = s.constraint_names
-    st = _State(len(names), len(s.objectives), collect_feasible > 0)
+    st = _State(len(names), len(s.objectives), collect_feasible > 0, ds.shape[0])
+    per_pair = int(np.prod(ds.shape[1:], dtype=np.int64))
     merge_at = max(chunk, MERGE_ROWS)
     keep: dict[str, list] = {"index": [], "metrics": [], "margins": [], "status": []}
     if checkpoint is not None and (keep_candidates or jax.process_count() > 1):
@@ -484,74 +720,77 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
             print(f"note: {checkpoint.path} exists; starting over (pass --resume to continue "
                   "from it); it will be replaced", file=sys.stderr)
     last_save = time.perf_counter()
-    show = not quiet and sys.stderr.isatty()
-    bar = None
-    if show:
-        from tqdm import tqdm
+    from .progress import Progress
 
-        bar = tqdm(total=n, initial=st.start, unit="cand", unit_scale=True, file=sys.stderr,
-                   desc=s.config["study"]["name"])
-    for start in range(st.start, n, chunk):
-        stop = min(start + chunk, n)
-        idx = np.arange(start, start + chunk, dtype=np.int64)
-        idx[stop - start:] = start  # pad: reuse one compiled shape, padded rows dropped below
-        ta = time.perf_counter()
-        metrics, g, status, f, feas = batching.fetch(
-            kernel(batching.shard_batch(idx, sharding), arrays, s.req, s.lim,
-                   s.sensor_resolution))
-        st.t_eval += time.perf_counter() - ta
-        m = stop - start
-        g, status, f, feas = g[:m], status[:m], f[:m], feas[:m]
-        valid = status == 0
-        st.n_valid += int(valid.sum())
-        viol = (g > 0) & valid[:, None]
-        st.violations += viol.sum(axis=0)
-        one = viol.sum(axis=1) == 1
-        st.sole += (viol & one[:, None]).sum(axis=0)
-        st.n_feasible += int(feas.sum())
-        if st.feas_i is not None:
-            st.feas_i = (None if st.n_feasible > collect_feasible
-                         else st.feas_i + [idx[:m][feas]])
-        tb = time.perf_counter()
-        if feas.any():
-            # Filter the chunk's own front first, buffer it, and merge with the running front
-            # when the buffer is full (bounded: at most `merge_at` rows wait).
-            mask = pareto.non_dominated(f[feas])
-            st.buf_i.append(idx[:m][feas][mask])
-            st.buf_f.append(f[feas][mask])
-            st.buffered += int(mask.sum())
-        if st.buffered >= merge_at or (stop == n and st.buffered):
-            cand_i = np.concatenate([st.front_i, *st.buf_i])
-            cand_f = np.concatenate([st.front_f, *st.buf_f])
-            mask = pareto.non_dominated(cand_f)
-            st.front_i, st.front_f = cand_i[mask], cand_f[mask]
-            st.buf_i, st.buf_f, st.buffered = [], [], 0
-        st.t_front += time.perf_counter() - tb
-        pick = (idx[:m] % stride) == 0
-        st.samp_i.append(idx[:m][pick])
-        st.samp_f.append(np.where(np.isfinite(f[pick]), f[pick], np.nan))
-        st.samp_ok.append(feas[pick])
-        if keep_candidates:
-            keep["index"].append(idx[:m])
-            keep["metrics"].append(metrics[:m])
-            keep["margins"].append(g)
-            keep["status"].append(status)
-        st.start = stop
-        # The last chunk is checkpointed too when the sweep took longer than the interval:
-        # a failure in the stages after it then resumes without sweeping again.
-        now = time.perf_counter()
-        if checkpoint is not None and ((stop < n and now - last_save >= checkpoint.interval_s)
-                                       or (stop == n and now - t0 >= checkpoint.interval_s)):
-            meta, state = st.to_checkpoint()
-            ckpt.save(checkpoint.path, key, {**meta, "candidates": n, "chunk": chunk,
-                                             "devices": n_dev}, state)
-            last_save = time.perf_counter()
-        if (start // chunk) % TRIM_EVERY_CHUNKS == TRIM_EVERY_CHUNKS - 1:
-            _trim_heap()
-        if bar is not None:
+    bar = Progress(f"{s.config['study']['name']}: closed-form sweep", total=n, unit="candidates",
+                   quiet=quiet, initial=st.start)
+    stop_request = _InterruptAtChunkEnd()
+    try:
+        for start in range(st.start, n, chunk):
+            stop = min(start + chunk, n)
+            idx = np.arange(start, start + chunk, dtype=np.int64)
+            idx[stop - start:] = start  # pad: reuse one compiled shape, padded rows dropped below
+            ta = time.perf_counter()
+            metrics, g, status, f, feas = batching.fetch(
+                kernel(batching.shard_batch(idx, sharding), arrays, s.req, s.lim,
+                       s.sensor_resolution))
+            st.t_eval += time.perf_counter() - ta
+            m = stop - start
+            g, status, f, feas = g[:m], status[:m], f[:m], feas[:m]
+            valid = status == 0
+            st.n_valid += int(valid.sum())
+            viol = (g > 0) & valid[:, None]
+            st.violations += viol.sum(axis=0)
+            one = viol.sum(axis=1) == 1
+            st.sole += (viol & one[:, None]).sum(axis=0)
+            st.n_feasible += int(feas.sum())
+            _count_pairs(st, idx[:m] // per_pair, valid, feas, viol)
+            if st.feas_i is not None:
+                st.feas_i = (None if st.n_feasible > collect_feasible
+                             else st.feas_i + [idx[:m][feas]])
+            tb = time.perf_counter()
+            if feas.any():
+                # Filter the chunk's own front first, buffer it, and merge with the running front
+                # when the buffer is full (bounded: at most `merge_at` rows wait).
+                mask = pareto.non_dominated(f[feas])
+                st.buf_i.append(idx[:m][feas][mask])
+                st.buf_f.append(f[feas][mask])
+                st.buffered += int(mask.sum())
+            if st.buffered >= merge_at or (stop == n and st.buffered):
+                cand_i = np.concatenate([st.front_i, *st.buf_i])
+                cand_f = np.concatenate([st.front_f, *st.buf_f])
+                mask = pareto.non_dominated(cand_f)
+                st.front_i, st.front_f = cand_i[mask], cand_f[mask]
+                st.buf_i, st.buf_f, st.buffered = [], [], 0
+            st.t_front += time.perf_counter() - tb
+            pick = (idx[:m] % stride) == 0
+            st.samp_i.append(idx[:m][pick])
+            st.samp_f.append(np.where(np.isfinite(f[pick]), f[pick], np.nan))
+            st.samp_ok.append(feas[pick])
+            if keep_candidates:
+                keep["index"].append(idx[:m])
+                keep["metrics"].append(metrics[:m])
+                keep["margins"].append(g)
+                keep["status"].append(status)
+            st.start = stop
+            # The last chunk is checkpointed too when the sweep took longer than the interval:
+            # a failure in the stages after it then resumes without sweeping again.
+            now = time.perf_counter()
+            if checkpoint is not None and ((stop < n and now - last_save >= checkpoint.interval_s)
+                                           or (stop == n and now - t0 >= checkpoint.interval_s)):
+                meta, state = st.to_checkpoint()
+                ckpt.save(checkpoint.path, key, {**meta, "candidates": n, "chunk": chunk,
+                                                 "devices": n_dev}, state)
+                last_save = time.perf_counter()
+            if (start // chunk) % TRIM_EVERY_CHUNKS == TRIM_EVERY_CHUNKS - 1:
+                _trim_heap()
             bar.update(m)
-    if bar is not None:
-        bar.close()
+            if stop_request.requested:  # Ctrl-C: the state is whole here; save it and stop
+                bar.close("interrupted")
+                _raise_interrupted(s, st, n, chunk, n_dev, checkpoint, key)
+    finally:
+        stop_request.restore()
+    bar.close()
     order = np.argsort(st.front_i, kind="stable")
     cands = None
     if keep_candidates:
@@ -561,6 +800,7 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
         n=n, n_valid=st.n_valid, n_feasible=st.n_feasible,
         violations=dict(zip(names, map(int, st.violations), strict=True)),
         sole_violations=dict(zip(names, map(int, st.sole), strict=True)),
+        pair_counts=PairCounts(st.pair_valid, st.pair_feasible, st.pair_violations),
         front_index=st.front_i[order], front_f=st.front_f[order],
         sample_index=np.concatenate([np.empty(0, dtype=np.int64), *st.samp_i]),
         sample_f=np.concatenate([np.empty((0, k)), *st.samp_f]),
@@ -573,26 +813,74 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
         devices=n_dev, resumed_from=resumed_from)
 
 
-def evaluate_indices(s: Setup, index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(metrics, margins, status) of chosen flat indices (host arrays)."""
+class _InterruptAtChunkEnd:
+    """The first Ctrl-C (SIGINT) during a sweep is held until the chunk in flight is done,
+    so the checkpoint written then is whole; a second one interrupts at once."""
+
+    def __init__(self) -> None:
+        import signal
+        import threading
+
+        self.requested = False
+        self._previous = None
+        if threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handler)
+
+    def _handler(self, signum, frame) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+
+    def restore(self) -> None:
+        import signal
+
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+
+def _raise_interrupted(s: Setup, st: _State, n: int, chunk: int, n_dev: int,
+                       checkpoint: Checkpointing | None, key: str | None) -> None:
+    """Write the checkpoint of an interrupted sweep (when the run checkpoints) and raise
+    Interrupted saying where it is and how to continue."""
+    from . import checkpoint as ckpt
+    from .errors import Interrupted
+
+    if checkpoint is None:
+        raise Interrupted(f"interrupted at candidate {st.start:,} of {n:,}; this run is not "
+                          "checkpointed (outputs.candidates_parquet or several processes), "
+                          "so nothing was written; previous results are untouched")
+    meta, state = st.to_checkpoint()
+    ckpt.save(checkpoint.path, key, {**meta, "candidates": n, "chunk": chunk,
+                                     "devices": n_dev}, state)
+    raise Interrupted(f"interrupted at candidate {st.start:,} of {n:,}; checkpoint written to "
+                      f"{checkpoint.path}; previous results are untouched; continue with the "
+                      "same command and --resume")
+
+
+def evaluate_indices(s: Setup, index: np.ndarray, with_objectives: bool = False) -> tuple:
+    """(metrics, margins, status) of chosen flat indices (host arrays); with_objectives: also
+    the objectives (minimization form) as a fourth array."""
     if index.size == 0:
-        return (np.empty((0, len(METRIC_NAMES))), np.empty((0, len(s.constraint_names))),
-                np.empty(0, dtype=np.int32))
+        empty = (np.empty((0, len(METRIC_NAMES))), np.empty((0, len(s.constraint_names))),
+                 np.empty(0, dtype=np.int32), np.empty((0, len(s.objectives))))
+        return empty if with_objectives else empty[:3]
     kernel = _batched_kernel(s.space.shape, s.space.gain_mode == "targets", s.objectives,
                              s.controller)
     arrays = space.device_arrays(s.space)
     # The sweep's chunk shape, padded: the compiled program is reused, memory stays bounded.
     chunk = min(s.config["outputs"]["chunk_size"], max(s.space.size, 1))
-    out = ([], [], [])
+    out = ([], [], [], [])
     for start in range(0, index.size, chunk):
         part = np.asarray(index[start:start + chunk], dtype=np.int64)
         m = part.size
         padded = np.concatenate([part, np.full(chunk - m, part[0], dtype=np.int64)])
-        metrics, g, status, _, _ = jax.device_get(
+        metrics, g, status, f, _ = jax.device_get(
             kernel(jnp.asarray(padded), arrays, s.req, s.lim, s.sensor_resolution))
-        for acc, v in zip(out, (metrics, g, status), strict=True):
+        for acc, v in zip(out, (metrics, g, status, f), strict=True):
             acc.append(np.asarray(v)[:m])
-    return tuple(np.concatenate(v) for v in out)
+    res = tuple(np.concatenate(v) for v in out)
+    return res if with_objectives else res[:3]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -618,15 +906,20 @@ def ks_intervals(s: Setup) -> IntervalTable | None:
     ic, i1, i2 = np.meshgrid(np.arange(nc), np.arange(n1), np.arange(n2), indexing="ij")
     ic, i1, i2 = ic.ravel(), i1.ravel(), i2.ravel()
 
-    def one(m_m, b_m, F_sat, V_sat, F_cont, wc, z):
+    def one(m_m, b_m, F_sat, V_sat, F_cont, ratings, wc, z):
         plant = Plant(m_m=m_m, b_m=b_m, k_s=m_m, F_sat=F_sat, V_sat=V_sat)
-        return constraints.ks_interval(plant, wc, z, F_cont, s.req, s.lim)
+        return constraints.ks_interval(plant, wc, z, F_cont, s.req, s.lim, ratings)
 
     f = jax.jit(jax.vmap(one))
     res = jax.device_get(f(*(jnp.asarray(a[k][ic]) for k in ("m_m", "b_m", "F_sat", "V_sat",
                                                                 "F_cont")),
+                           space.ratings_of({k: jnp.asarray(v[ic]) for k, v in a.items()}),
                            jnp.asarray(ds.g1[i1]), jnp.asarray(ds.g2[i2])))
-    lower, upper, fixed = np.asarray(res.lower), np.asarray(res.upper), np.asarray(res.fixed)
+    lower, upper, fixed = np.array(res.lower), np.array(res.upper), np.asarray(res.fixed)
+    # The bounds hold for the series stiffness of spring and transmission; the spring's own
+    # k_s is k/(1 - k/k_t) (inf where k >= k_t). Spring travel (column 1) bounds k_s itself.
+    lower[:, 0] = space.spring_from_series(lower[:, 0], a["k_t"][ic])
+    upper[:] = space.spring_from_series(upper, a["k_t"][ic][:, None])
     rows = []
     lo_names = constraints.INTERVAL_BOUNDS[:2]
     hi_names = constraints.INTERVAL_BOUNDS[2:]
@@ -762,27 +1055,25 @@ def design_curves_at(s: Setup, combo: np.ndarray, values: np.ndarray,
     ds = s.space
     a = ds.combo_arrays
     ic = np.asarray(combo, dtype=np.int64)
-    values = np.asarray(values, dtype=np.float64)
-    w = jnp.asarray(freq_hz * TWO_PI)
+    values = np.asarray(values, dtype=np.float64).reshape(-1, 3)
 
-    def one(m_m, b_m, F_sat, V_sat, k_s, g1, g2):
-        plant = Plant(m_m=m_m, b_m=b_m, k_s=k_s, F_sat=F_sat, V_sat=V_sat)
-        gains = model.gains_for(plant, g1, g2) if ds.gain_mode == "targets" \
-            else model.Gains(K_p=g1, K_d=g2)
-        g = model.groups(plant, gains)
-        s_ = 1j * w
-        gcl = jnp.abs(model.closed_loop(s_, plant, gains))
-        z = jnp.abs(model.impedance(s_, plant, gains))
-        lfb = F_sat * model.lfb_ratio(w / g.omega_n, g.B_emf)
-        return gcl, z, lfb
+    def col(x):  # designs down the rows, frequencies across: plain broadcasting, no compile
+        return np.asarray(x, dtype=np.float64).reshape(-1, 1)
 
-    f = jax.vmap(one)
-    gcl, z, lfb = jax.device_get(f(jnp.asarray(a["m_m"][ic]), jnp.asarray(a["b_m"][ic]),
-                                   jnp.asarray(a["F_sat"][ic]), jnp.asarray(a["V_sat"][ic]),
-                                   jnp.asarray(values[:, 0]), jnp.asarray(values[:, 1]),
-                                   jnp.asarray(values[:, 2])))
-    return {"freq_hz": freq_hz, "gcl": np.asarray(gcl), "impedance": np.asarray(z),
-            "lfb_force": np.asarray(lfb)}
+    m_m, k_series = space.lumped_at(a, ic, values[:, 0])
+    plant = Plant(m_m=col(m_m), b_m=col(a["b_m"][ic]), k_s=col(k_series),
+                  F_sat=col(a["F_sat"][ic]), V_sat=col(a["V_sat"][ic]))
+    gains = model.gains_for(plant, col(values[:, 1]), col(values[:, 2])) \
+        if ds.gain_mode == "targets" else model.Gains(K_p=col(values[:, 1]),
+                                                      K_d=col(values[:, 2]))
+    g = model.groups(plant, gains)
+    w = np.asarray(freq_hz, dtype=np.float64).reshape(1, -1) * TWO_PI
+    gcl = np.asarray(model.closed_loop(1j * w, plant, gains))
+    z = np.abs(np.asarray(model.impedance(1j * w, plant, gains)))
+    lfb = np.asarray(plant.F_sat * model.lfb_ratio(w / np.asarray(g.omega_n),
+                                                   np.asarray(g.B_emf)))
+    return {"freq_hz": freq_hz, "gcl": np.abs(gcl), "gcl_phase_deg": np.degrees(np.angle(gcl)),
+            "impedance": z, "lfb_force": lfb}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -852,6 +1143,32 @@ def _cell(x) -> str:
     return format_float(x)
 
 
+TASK_COLUMNS = {"task_energy_per_cycle": "task_energy_per_cycle_J",
+                "task_energy_per_cycle_no_regen": "task_energy_per_cycle_no_regen_J",
+                "task_peak_electrical_power": "task_peak_electrical_power_W",
+                "task_rms_current": "task_rms_current_A"}
+"""pareto.csv columns of the [task] objectives (sea_opt.task), with their units."""
+
+
+def task_columns(s: Setup) -> list[str]:
+    """The [task] objective columns of pareto.csv ([] without a [task] section)."""
+    return list(TASK_COLUMNS.values()) if s.space.task is not None else []
+
+
+def task_cells(s: Setup, combo: np.ndarray, k_s: np.ndarray) -> list[list[str]]:
+    """The [task] objective cells of designs (pair index, k_s [N m/rad]), by the task kernel
+    the sweep's kernel calls; one empty list per design without a [task] section."""
+    combo = np.asarray(combo, dtype=np.int64)
+    if s.space.task is None or combo.size == 0:
+        return [[] for _ in range(combo.size)]
+    a = space.device_arrays(s.space)
+    _, obj, _ = task_eval.evaluate(a["task_drive"].take(jnp.asarray(combo)),
+                                   jnp.asarray(k_s, dtype=jnp.float64), a["task_profiles"],
+                                   s.space.task.quadrant_efficiency)
+    obj = {n: np.asarray(v) for n, v in obj.items()}
+    return [[format_float(float(obj[n][r])) for n in TASK_COLUMNS] for r in range(combo.size)]
+
+
 def design_rows(s: Setup, index: np.ndarray, vr=None) -> tuple[list[str], list[list[str]]]:
     """pareto.csv header and rows: design variables in user units, lumped plant, metrics,
     margins, objectives; with a sea_opt.verify.VerifyResult also the rollout metrics, margins
@@ -869,22 +1186,25 @@ def design_rows(s: Setup, index: np.ndarray, vr=None) -> tuple[list[str], list[l
                "omega_n_hz", "omega_c_hz_actual", "Omega", "B", "B_emf", "Gamma", "zeta_c_actual",
                "K_p", "K_d_s", "lfb_hz", "cl_bandwidth_hz", "cl_peak",
                f"impedance_max_{u['stiff']}", f"stiction_error_{u['force']}", "dynamic_range",
-               *[f"g_{n}" for n in s.constraint_names], "status"])
+               *task_columns(s), *[f"g_{n}" for n in s.constraint_names], "status"])
     rows = []
     ff = format_float
+    tc = task_cells(s, ic, ds.k_s[ik])
     for r in range(index.size):
         combo = ds.combos[ic[r]]
         mt = metrics[r]
         g1 = s.config["gains"]["omega_c_hz"][i1[r]] if ds.gain_mode == "targets" \
             else ds.g1[i1[r]]
+        m_m, mass = space.combo_masses(combo, ds.k_s[ik[r]])
         rows.append([
             str(int(index[r])), combo.motor, combo.transmission,
             ff(combo.lead_mm) if not s.rotary else ff(combo.reduction), ff(ds.k_s[ik[r]]),
-            ff(g1), ff(ds.g2[i2[r]]), ff(combo.m_m), ff(combo.b_m), ff(combo.F_sat),
-            ff(combo.V_sat), ff(combo.F_cont), ff(combo.mass),
+            ff(g1), ff(ds.g2[i2[r]]), ff(m_m), ff(combo.b_m), ff(combo.F_sat),
+            ff(combo.V_sat), ff(combo.F_cont), ff(mass),
             ff(mt[0] / TWO_PI), ff(mt[1] / TWO_PI), *[ff(x) for x in mt[2:9]],
             ff(mt[9] / TWO_PI), ff(mt[10] / TWO_PI), ff(mt[11]), ff(mt[12]), ff(mt[13]),
-            ff(mt[14]), *[ff(x) if np.isfinite(x) else ("-inf" if x < 0 else "") for x in g[r]],
+            ff(mt[14]), *tc[r],
+            *[ff(x) if np.isfinite(x) else ("-inf" if x < 0 else "") for x in g[r]],
             model.describe_status(int(status[r])),
         ])
     if vr is not None:
@@ -940,6 +1260,10 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     resume=True continues from it (see docs/scaling.md); it is removed once results are in."""
     t_start = time.perf_counter()
     s = setup(config, path)
+    from . import jobsize
+
+    estimate_s, how = time_estimate_s(s)
+    jobsize.note_if_long(f"{s.config['study']['name']} ({how})", estimate_s, quiet)
     o = s.config["outputs"]
     want_parquet = o["candidates_parquet"]
     if want_parquet and s.space.size > o["candidates_parquet_max"]:
@@ -958,10 +1282,14 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         from . import verify
 
         cf_front, cf_front_f = res.front_index, res.front_f
-        vr = verify.verify(s, vs, res.feasible_index, cf_front)
+        vr = verify.verify(s, vs, res.feasible_index, cf_front, quiet=quiet)
         res.front_index, res.front_f = verify.verified_front(s, vr)
         verify_summary = verify.summary(s, vr, cf_front, res.front_index)
         res.timings.update(vr.timings)
+    from .progress import Progress
+
+    post = Progress(f"{s.config['study']['name']}: post-processing (refine, k_s intervals, "
+                    "chosen designs)", quiet=quiet)
     refined = None
     if s.config["refine"]["enabled"]:  # gradient refinement merged into pareto.csv
         from . import refine
@@ -996,9 +1324,11 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     # The refinement block's two hypervolumes keep the sweep front's normalization.
     grid_ideal = res.front_f.min(axis=0) if res.front_f.size else None
     grid_nadir = res.front_f.max(axis=0) if res.front_f.size else None
+    nothing = _nothing_feasible(s, res, verify_summary, int(front_f.shape[0]))
+    post.close()
     t_plots = time.perf_counter()
     rss_post = _rss()
-    with atomic_directory(out_dir) as tmp:
+    with atomic_directory(out_dir, s.config["study"]["name"], "design-sweep") as tmp:
         if refined is None:
             _write_rows_csv(tmp / "pareto.csv", s, res.front_index, vr=vr)
         else:
@@ -1017,15 +1347,29 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                                                   encoding="utf-8")
         if want_parquet:
             _write_parquet(tmp / "candidates.parquet", s, res)
+        task_block = task_results = None
+        if s.space.task is not None:  # the [task] outputs (sea_opt.task_study)
+            from . import task_study
+
+            task_results, task_block = task_study.write(tmp, s, chosen)
         plots = []
+        report_traj = (None, [])
         if o["plots"]:
+            from . import report
             from .plots import study as plots_study
+            from .report import points as report_points
+
+            drawing = Progress(f"{s.config['study']['name']}: plots", quiet=quiet)
 
             if refined is None:
                 plots = plots_study.draw_all(tmp, s, res, intervals, chosen, curves)
             else:
                 plots = plots_study.draw_all(tmp, s, res, intervals, chosen, curves,
                                              front_f=refined.grid_f, refined_f=refined.f)
+            if task_results is not None:
+                from .plots import task as plots_task
+
+                plots += plots_task.draw_all(tmp, task_results)
             if vr is not None:
                 from . import verify
 
@@ -1040,10 +1384,17 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                         shown.append(_Shown("closed-form knee", knee, int(kc[0]), kv[0], knee,
                                             _grid_check(vr, knee)))
                 shown_index = np.array([d.index for d in shown], dtype=np.int64)
-                traj = verify.design_trajectories(
-                    s, vs, np.array([d.combo for d in shown], dtype=np.int64),
-                    np.array([d.values for d in shown]).reshape(-1, 3),
-                    np.array([d.key for d in shown], dtype=np.uint32))
+                # One batch of trajectories: the drawn designs, then the front's grid designs
+                # (report.html shows them on click).
+                extra = res.front_index[:report_points.ROLLOUT_CAP]
+                ec, ev = grid_design_values(s.space, extra)
+                traj_all = verify.design_trajectories(
+                    s, vs, np.concatenate([[d.combo for d in shown], ec]).astype(np.int64),
+                    np.concatenate([np.array([d.values for d in shown]).reshape(-1, 3), ev]),
+                    np.concatenate([[d.key for d in shown], extra]).astype(np.uint32))
+                traj = report_points.take(traj_all, slice(0, len(shown)))
+                report_traj = (report_points.take(traj_all, slice(len(shown), None)),
+                               [str(int(i)) for i in extra])
                 # With [refine], a chosen design may be off the grid: its verdict is the
                 # refined rollout's (same scenarios, its own noise key).
                 checks = note = None
@@ -1052,9 +1403,13 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                     rs = refined.summary
                     note = (f"refined on the merged front: {rs['refined_on_closed_form_front']}\n"
                             f"rolled out, {rs['refined_rejected_by_time_domain'] or 0} rejected")
-                plots += plots_study.draw_verify(tmp, s, vr, cf_front,
-                                                 [d.label for d in shown], shown_index, traj,
+                names = [plots_study.design_name(s, d.label, d.combo, d.values[0])
+                         for d in shown]
+                plots += plots_study.draw_verify(tmp, s, vr, cf_front, names, shown_index, traj,
                                                  checks=checks, note=note)
+            report_points.write(tmp, s, res, *report_traj, vs=vs if vr is not None else None)
+            plots.append(report.REPORT_FILE)  # built from the folder once summary.json is in
+            drawing.close()
         t_end = time.perf_counter()
         summary = {
             "study": s.config["study"]["name"],
@@ -1066,6 +1421,7 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             "candidates": res.n, "valid": res.n_valid, "feasible": res.n_feasible,
             "violations": res.violations, "sole_violations": res.sole_violations,
             "front_size": int(front_f.shape[0]),
+            **({} if nothing is None else {"nothing_feasible": nothing}),
             "objectives": {n: {"sense": OBJECTIVES[n][0], "unit": OBJECTIVES[n][1]}
                            for n in s.objectives},
             "normalization": None if ideal is None else {
@@ -1077,7 +1433,8 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                            "rows)")},
             "hypervolume": hv, "hypervolume_std_error": hv_err,
             "hypervolume_method": hv_method,
-            "chosen": _chosen_entries(s, chosen, header, vr, refined),
+            "chosen": _flag_doubtful(s, _chosen_entries(s, chosen, header, vr, refined)),
+            "doubtful_parts": s.doubtful or {},
             "ks_intervals": _interval_summary(intervals),
             "plots": plots,
             "refinement": refined.summary_for(grid_ideal, grid_nadir, s.config["study"]["seed"])
@@ -1092,8 +1449,12 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                         "total_s": t_end - t_start, "peak_rss_mib_after_post": rss_post,
                         "peak_rss_mib_after_plots": _rss()},
         }
+        if task_block is not None:
+            summary["task"] = task_block
         (tmp / "summary.json").write_text(json.dumps(_json_safe(summary), indent=2) + "\n",
                                           encoding="utf-8")
+        if o["plots"]:
+            report.build(tmp)
     ck.path.unlink(missing_ok=True)
     lines = [
         f"{s.config['study']['name']}: {res.n} candidates, {res.n_valid} valid, "
@@ -1105,6 +1466,13 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             f"{k} {v}" for k, v in res.violations.items() if v),
         f"results and plots in {out_dir}/",
     ]
+    if nothing is not None:
+        from . import infeasibility
+
+        lines[2:2] = infeasibility.lines(nothing)
+    if s.doubtful:
+        lines.insert(-1, f"doubtful datasheet values in {len(s.doubtful)} swept part(s) "
+                         "(summary.json doubtful_parts; chosen designs flag theirs)")
     if res.resumed_from:
         lines.insert(1, f"resumed from {ck.path} at candidate {res.resumed_from}")
     if verify_summary is not None:
@@ -1123,6 +1491,23 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     return StudySummary(out_dir=out_dir, lines=lines)
 
 
+def _nothing_feasible(s: Setup, res: SweepResult, verify_summary: dict | None,
+                      front_size: int) -> dict | None:
+    """The summary's explanation when the front is empty (None otherwise)."""
+    if front_size:
+        return None
+    from . import infeasibility
+
+    if res.n_feasible and verify_summary is not None:
+        return infeasibility.time_domain(verify_summary)
+    if res.n_feasible:
+        return None
+    labels = [f"{c.motor} + {c.transmission}" for c in s.space.combos]
+    pc = res.pair_counts
+    return infeasibility.explain(s.constraint_names, labels, pc.valid, pc.violations,
+                                 res.n - res.n_valid)
+
+
 @dataclass(frozen=True)
 class _Shown:
     """A design drawn in verify_responses.png: label, flat index (−1 off the grid), pair,
@@ -1134,6 +1519,18 @@ class _Shown:
     values: np.ndarray
     key: int
     check: tuple[str, list[str]]
+
+
+def _flag_doubtful(s: Setup, entries: list[dict]) -> list[dict]:
+    """A chosen design whose motor or transmission carries a catalog doubt gets `doubtful`
+    (part name → note); designs built from undoubted parts have no such key."""
+    notes = s.doubtful or {}
+    for e in entries:
+        parts = (e["row"]["motor"], e["row"]["transmission"])
+        doubts = {p: notes[p] for p in parts if p in notes}
+        if doubts:
+            e["doubtful"] = doubts
+    return entries
 
 
 def _chosen_entries(s: Setup, chosen: ChosenDesigns, header: list[str], vr,

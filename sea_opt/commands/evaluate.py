@@ -51,6 +51,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..output_paths import check_outputs
+
+    check_outputs([("--out", args.out)], [("CANDIDATES.csv", args.candidates)])
     enable_x64()
     from ..evaluate import DEFAULT_CHUNK, EvaluationSettings, evaluate_csv
 
@@ -61,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
         precision=args.precision,
         chunk_size=args.chunk_size or DEFAULT_CHUNK,
     )
-    counts = evaluate_csv(args.candidates, args.out, settings)
+    counts = evaluate_csv(args.candidates, args.out, settings, quiet=args.quiet)
     if not args.quiet:
         print(f"evaluated {counts['rows']} candidates: {counts['ok']} ok, "
               f"{counts['flagged']} flagged (see the status column); wrote {args.out}",

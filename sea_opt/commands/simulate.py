@@ -151,6 +151,9 @@ def read_design(path: str | Path) -> dict[str, float]:
         raise UserError(f"{p}: cannot read design file ({exc})") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+    from ..study import reject_unrepresentable_numbers
+
+    reject_unrepresentable_numbers(data, p)
     out: dict[str, float] = {}
     for table, body in data.items():
         if table not in DESIGN_KEYS:
@@ -278,7 +281,34 @@ def _flagify(message: str) -> str:
     return message
 
 
+def _check_job(args: argparse.Namespace) -> None:
+    """Refuse, before anything is compiled, a command frequency the controller's sampling
+    cannot represent and sizes that cannot fit (sea_opt.jobsize)."""
+    from .. import jobsize
+
+    nyquist = args.sample_rate_hz / 2.0
+    frequencies = {"sine": [("--frequency-hz", args.frequency_hz)],
+                   "load-motion": [("--frequency-hz", args.frequency_hz)],
+                   "chirp": [("--f0-hz", args.f0_hz), ("--f1-hz", args.f1_hz)]}
+    for flag, f in frequencies.get(args.scenario, []):
+        if f is not None and f >= nyquist:
+            raise UserError(f"{flag} {f:g}: at or above the Nyquist frequency {nyquist:g} Hz of "
+                            f"--sample-rate-hz {args.sample_rate_hz:g}; the sampled controller "
+                            "would see an alias, not this signal; use a frequency below "
+                            f"{nyquist:g} Hz or raise --sample-rate-hz")
+    jobsize.check_substeps("--substeps", args.substeps)
+    jobsize.check_delay("--delay-samples", args.delay_samples, 1)
+    jobsize.note_if_long("--delay-samples", jobsize.eigen_seconds(args.delay_samples, 1),
+                         args.quiet)
+
+
 def run(args: argparse.Namespace) -> int:
+    from ..output_paths import check_outputs
+
+    check_outputs([("--out", args.out), ("--plot", args.plot)],
+                  [(flag, path) for flag, path in (("--design", args.design),
+                                                   ("--trajectory", args.trajectory))
+                   if path is not None])
     enable_x64()
     import numpy as np
 
@@ -287,13 +317,9 @@ def run(args: argparse.Namespace) -> int:
     from ..io import atomic_file, format_float, write_csv
     from ..model import Gains
 
-    for flag, path in (("--out", args.out), ("--plot", args.plot)):
-        if path is not None:
-            parent = Path(path).parent
-            if not parent.is_dir():
-                raise UserError(f"{flag} {path}: output folder {parent} does not exist")
     values = _design(args)
     scenario = _scenario(args)
+    _check_job(args)
     try:
         controller = ro.Controller(sample_rate_hz=args.sample_rate_hz, substeps=args.substeps,
                                    derivative_cutoff_hz=args.derivative_cutoff_hz,
@@ -313,8 +339,12 @@ def run(args: argparse.Namespace) -> int:
     sensor = ro.Sensor(noise_std_N=args.noise_std_N, quantization_N=args.quantization_N,
                        encoder_resolution_m=args.encoder_resolution_m)
     limits = ro.Limits(saturation=not args.no_saturation, spring_travel_m=args.spring_travel_m)
-    metrics, traj = ro.rollout(plant, gains, scenario, controller, friction, sensor, limits,
-                               seed=args.seed, keep_trajectory=True)
+    from ..progress import Progress
+
+    with Progress(f"simulate: {steps} control steps (compiling, then running)",
+                  quiet=args.quiet):
+        metrics, traj = ro.rollout(plant, gains, scenario, controller, friction, sensor,
+                                   limits, seed=args.seed, keep_trajectory=True)
     cols = {name: np.asarray(getattr(traj, name))[0] for name in
             ("t", "F_d", "F_m_cmd", "F_m", "F_l", "F_l_meas", "x_m", "x_m_meas", "v_m", "x_l")}
     if args.log_format:
@@ -332,7 +362,7 @@ def run(args: argparse.Namespace) -> int:
         title = (f"{args.scenario}: m_m={values['m_m']:g} kg, k_s={values['k_s']:g} N/m, "
                  f"K_p={values['K_p']:.3g}, K_d={values['K_d']:.3g} s, f_s={args.sample_rate_hz:g} "
                  f"Hz, status {ro.describe_status(status)}")
-        with atomic_file(args.plot) as tmp_png:
+        with atomic_file(args.plot, "--plot") as tmp_png:
             plot_trajectory(cols, tmp_png, title=title)
             write_csv(args.out, header, text_cols)
     else:

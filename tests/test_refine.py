@@ -350,9 +350,10 @@ def test_coarse_start_leaves_no_feasible_pair_out():
     # Outside truth: the whole study grid over the screened pairs. In robinson1999 two pairs
     # have feasible designs only between the 8 k_s values of the default start; the start
     # grid must widen for them (and for the pair with none) and end with every pair that has
-    # a feasible grid design, at far fewer evaluations than the whole grid.
+    # a feasible grid design, at far fewer evaluations than the whole grid. (Force and speed
+    # checked apart, as the paper does: with force_at_speed those pairs are infeasible.)
     path = ROOT / "studies" / "robinson1999.toml"
-    s = sweep.setup(load_config(path), path)
+    s = sweep.setup(load_config(path, ["requirements.force_at_speed=false"]), path)
     pairs, _ = refine.screen_pairs(s)
     whole = refine.start_grid(s, refine.RefineSettings(start_k_s_count=0, start_gain_count=0))
     feasible_pairs = set(np.unique(s.space.unravel(whole.index[whole.feasible])[0]).tolist())

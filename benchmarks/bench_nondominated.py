@@ -12,9 +12,9 @@ Data (minimization form, seeded):
   (benchmarks/bench_race.py's nsga2, population 200, seed 0, N evaluations; 0 skips it);
 - 3-D, 10^6 rows, 10^5 distinct column-0 values: uniform (a small front) and on the simplex
   f0 + f1 + f2 = 1 (every row on the front);
-- biped-knee's default refinement, warm, with the new and the old refine._non_dominated;
+- biped-knee's default refinement, warm, with the new and the old refine.non_dominated_rows;
 - 3-D refined-front-like, 50,000-100,000 rows on the simplex with L column-0 levels: the
-  non_dominated_3d / non_dominated_fast choice in refine._non_dominated (L <= 1000).
+  non_dominated_3d / non_dominated_fast choice in refine.non_dominated_rows (L <= 1000).
 The generic filter is O(n · |front|): it is timed on the first 20,000 rows only, beside the
 new one on the same rows; the new one (and pymoo) then alone at full size. Every timed pair is
 first checked to return the same mask. Times are the best of 3 (1 for the generic filter
@@ -145,7 +145,7 @@ def archive_merge(A: np.ndarray) -> None:
 
 
 def refine_warm() -> None:
-    """Warm refine() at the defaults on biped-knee with refine._non_dominated as now and as it
+    """Warm refine() at the defaults on biped-knee with refine.non_dominated_rows as now and as it
     was (the generic filter for 4 objectives); same front asserted."""
     import jax
 
@@ -154,7 +154,7 @@ def refine_warm() -> None:
 
     path = Path(__file__).resolve().parent.parent / "studies" / "biped-knee.toml"
     s = sweep.setup(study.load_config(path), path)
-    now = refine._non_dominated
+    now = refine.non_dominated_rows
 
     def before(F: np.ndarray) -> np.ndarray:
         return refine.non_dominated_3d(F) if F.shape[1] == 3 else pareto.non_dominated(F)
@@ -164,7 +164,7 @@ def refine_warm() -> None:
     fronts = []
     try:
         for name, f in (("generic filter", before), ("non_dominated_fast", now)):
-            refine._non_dominated = f
+            refine.non_dominated_rows = f
             best = None
             for _ in range(2):
                 r = refine.refine(s)
@@ -175,13 +175,13 @@ def refine_warm() -> None:
                   f"filtering {best.seconds['densify_front_s']:.2f} s; front "
                   f"{best.front_f.shape[0]}")
     finally:
-        refine._non_dominated = now
+        refine.non_dominated_rows = now
     assert np.array_equal(fronts[0], fronts[1]), "refined fronts differ"
 
 
 def refine_rule(rng: np.random.Generator) -> None:
     print("\n3-D on the simplex, L column-0 levels: refine.non_dominated_3d vs non_dominated_fast"
-          " (refine._non_dominated takes non_dominated_3d for L <= 1000)")
+          " (refine.non_dominated_rows takes non_dominated_3d for L <= 1000)")
     for L, n in ((50, 50_000), (300, 50_000), (1000, 100_000), (3000, 100_000),
                  (30_000, 300_000)):
         S = rng.random((n, 3))

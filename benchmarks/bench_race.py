@@ -48,7 +48,7 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sea_opt import pareto, quality, refine, space, study, sweep  # noqa: E402
+from sea_opt import kernel, pareto, quality, refine, study, sweep  # noqa: E402
 from sea_opt.io import atomic_file, format_float  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -167,8 +167,7 @@ def nsga2(s: sweep.Setup, evaluations: int, pop: int, seed: int, checkpoints: in
         else (np.arange(nc, dtype=np.int64), 0)
     screen_seconds = time.perf_counter() - t_screen if screened else 0.0
     npairs = max(int(pairs.size), 1)
-    kernel = refine._exact_kernel(nc, ds.gain_mode == "targets", s.objectives, s.controller)
-    arrays = space.device_arrays(ds)
+    problem = s.problem
     archive = Archive(len(s.objectives))
     k_obj = len(s.objectives)
     n_g = len(s.constraint_names)
@@ -176,8 +175,8 @@ def nsga2(s: sweep.Setup, evaluations: int, pop: int, seed: int, checkpoints: in
     def exact(X: np.ndarray):
         ic = pairs[np.minimum(np.floor(X[:, 0]).astype(np.int64), npairs - 1)]
         values = box.to_values(jnp.asarray(X[:, 1:]))
-        return jax.device_get(kernel(jnp.asarray(ic), values, arrays, s.req, s.lim,
-                                     s.sensor_resolution))
+        e = jax.device_get(kernel.evaluate_values_batch(problem, jnp.asarray(ic), values))
+        return e.margins, e.status, e.objectives, e.feasible
 
     class SeaProblem(Problem):
         def __init__(self):

@@ -3,6 +3,7 @@
 The public API, re-exported. Units are SI and rad/s throughout (see `sea_opt._types`).
 """
 
+from ._version import __version__
 from .errors import ConfigError, UserError
 from .hardware import Actuator, Ballscrew, Gearbox, Motor, Plant, Spring, lump
 from .model import (
@@ -22,8 +23,6 @@ from .model import (
     open_loop,
     stiction_error,
 )
-
-__version__ = "0.1.0"
 
 __all__ = [
     "Actuator", "Ballscrew", "ConfigError", "Gains", "Gearbox", "Groups", "Metrics", "Motor",

@@ -23,6 +23,12 @@ import jax.numpy as jnp
 
 from ._types import TWO_PI, Array, Scalar
 from .hardware import Plant
+from .status import (  # noqa: F401  (re-exported: the status bits live in sea_opt.status)
+    INPUT_FIELDS,
+    STATUS_NON_FINITE,
+    STATUS_UNSTABLE,
+    describe_status,
+)
 
 # ---------------------------------------------------------------------------------------------
 # Records
@@ -291,16 +297,6 @@ def metrics(plant: Plant, gains: Gains, req: Requirements) -> Metrics:
 # ---------------------------------------------------------------------------------------------
 # Per-candidate validity (a bit mask, so one bad row never aborts a batch)
 
-INPUT_FIELDS = ("m_m", "b_m", "k_s", "K_p", "K_d", "F_sat", "V_sat")
-"""Candidate inputs in the order of the status bits 0-6."""
-
-STATUS_UNSTABLE = 1 << 7
-"""Closed loop not asymptotically stable: Γ + B ≤ 0 (the characteristic polynomial's damping)."""
-
-STATUS_NON_FINITE = 1 << 8
-"""Inputs valid but a metric came out non-finite (overflow or underflow of the arithmetic)."""
-
-
 def input_flags(plant: Plant, gains: Gains) -> Array:
     """Bit i set when INPUT_FIELDS[i] is out of its domain.
 
@@ -335,23 +331,6 @@ def status_flags(plant: Plant, gains: Gains, m: Metrics) -> Array:
     flags = flags | jnp.where((flags == 0) & unstable, jnp.int32(STATUS_UNSTABLE), jnp.int32(0))
     flags = flags | jnp.where((flags == 0) & ~finite, jnp.int32(STATUS_NON_FINITE), jnp.int32(0))
     return flags
-
-
-def describe_status(flags: int) -> str:
-    """'ok' or a human-readable reason for a status bit mask."""
-    if flags == 0:
-        return "ok"
-    reasons = []
-    domains = {"m_m": "positive", "b_m": "non-negative", "k_s": "positive", "K_p": "> -1",
-               "K_d": "finite", "F_sat": "positive", "V_sat": "positive"}
-    for bit, name in enumerate(INPUT_FIELDS):
-        if flags & (1 << bit):
-            reasons.append(f"invalid {name} (must be finite and {domains[name]})")
-    if flags & STATUS_UNSTABLE:
-        reasons.append("unstable closed loop (Gamma + B <= 0)")
-    if flags & STATUS_NON_FINITE:
-        reasons.append("numerically invalid (non-finite metric)")
-    return "; ".join(reasons)
 
 
 def hz(omega: Array) -> Array:

@@ -23,9 +23,12 @@ import numpy as np
 
 from . import model
 from ._types import TWO_PI
+from ._version import __version__
 from .errors import ConfigError
 from .hardware import Plant
 from .io import atomic_directory, format_float
+from .plots import paper as paper_plots
+from .results import StudySummary, config_hash
 
 # ---------------------------------------------------------------------------------------------
 # Config schema: section -> key -> (type, default); a default of None means required.
@@ -307,10 +310,6 @@ def _table_csv(rows: list[TableRow]) -> str:
 
 def run_paper_study(config: dict, path: Path, out_dir: Path, quiet: bool = False):
     """Write Figs 3-6 (PNG), table1_check.{csv,md} and summary.json to `out_dir` atomically."""
-    from . import __version__
-    from .plots import paper as paper_plots
-    from .study import StudySummary, config_hash
-
     cfg = validate_config(config, path)
     rows, findings, implied = table1_check(cfg)
     curves = figure_curves(cfg)

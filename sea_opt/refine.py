@@ -3,9 +3,9 @@ discrete (motor, transmission), many scalarizations at once.
 
 A grid front is only as fine as the grid. For each (motor, transmission) pair with at least
 one feasible grid point, the continuous variables are refined by gradient descent through
-the exact closed-form metrics (sea_opt.model), with the sweep's own one-candidate kernel
-(`sea_opt.sweep.candidate`, reused unchanged: metrics, constraint margins and objectives are
-not re-derived here).
+the exact closed-form metrics (sea_opt.model), with the study's one-design kernel
+(`sea_opt.kernel.evaluate_design`, reused unchanged: metrics, constraint margins and
+objectives are not re-derived here).
 
 Variables, in a normalized box y ∈ [0, 1]³ (projected after every step):
   y₀ → log k_s over the study's [k_s_min, k_s_max]
@@ -49,16 +49,14 @@ from __future__ import annotations
 import functools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optax
 
-from . import pareto, space, sweep
-from .io import format_float
-from .sweep_config import OBJECTIVES
+from . import kernel, pareto, space
 
 FIXED_BY_PAIR = ("actuator_mass", "continuous_force")
 """Objectives that depend only on the (motor, transmission) pair, not on k_s or the gains."""
@@ -197,72 +195,23 @@ class Box:
         return np.clip((t - a) / span, 0.0, 1.0)
 
 
-_ARRAYS: list = []
-"""(design space, its device arrays) of the last few design spaces refined: every kernel
-call of one refinement takes the same arrays, built once (the host-to-device copies cost
-more than a small solve)."""
-
-
-def _device_arrays(ds: space.DesignSpace) -> dict:
-    """`space.device_arrays(ds)`, kept for the last 4 design space objects (by identity)."""
-    for d, a in _ARRAYS:
-        if d is ds:
-            return a
-    a = space.device_arrays(ds)
-    _ARRAYS.insert(0, (ds, a))
-    del _ARRAYS[4:]
-    return a
-
-
 # ---------------------------------------------------------------------------------------------
-# ONE continuous design through the sweep's kernel
+# ONE continuous design: the study's kernel (sea_opt.kernel.evaluate_design)
 
 
-def _objective_signs(names: tuple[str, ...]) -> np.ndarray:
-    return np.array([1.0 if OBJECTIVES[n][0] == "min" else -1.0 for n in names])
-
-
-def _one_point(arrays: dict, values) -> dict:
-    """The sweep's device arrays with a one-point continuous grid at values = (k_s, g1, g2)."""
-    a = dict(arrays)
-    a["k_s"] = jnp.reshape(values[0], (1,))
-    a["g1"] = jnp.reshape(values[1], (1,))
-    a["g2"] = jnp.reshape(values[2], (1,))
-    return a
-
-
-def design_one(ic, values, arrays: dict, n_combos: int, targets: bool, req, lim, resolution,
-               names: tuple[str, ...], controller=None):
+def design_one(problem: kernel.DesignProblem, ic, values):
     """(margins, status, f) of ONE design: pair `ic` (traced int) at continuous
     values = (k_s, g1, g2) (SI; g1, g2 = ω_c [rad/s], ζ_c or K_p, K_d [s]); f in minimization
-    form (maximized objectives negated). Calls `sweep.candidate` on a one-point grid."""
-    a = _one_point(arrays, values)
-    _, g, status, obj = sweep.candidate(ic, a, (n_combos, 1, 1, 1), targets, req, lim,
-                                        resolution, controller)
-    signs = _objective_signs(names)
-    f = jnp.stack([obj[n] * s for n, s in zip(names, signs, strict=True)])
-    return g, status, f
+    form (maximized objectives negated)."""
+    e = kernel.evaluate_values(problem, ic, values)
+    return e.margins, e.status, e.objectives
 
 
-@functools.lru_cache(maxsize=8)
-def _exact_kernel(n_combos: int, targets: bool, names: tuple[str, ...], controller=None):
-    def one(ic, values, arrays, req, lim, resolution):
-        g, status, f = design_one(ic, values, arrays, n_combos, targets, req, lim, resolution,
-                                  names, controller)
-        feasible = (status == 0) & jnp.all(g <= 0) & jnp.all(jnp.isfinite(f))
-        return g, status, f, feasible
-
-    return jax.jit(jax.vmap(one, in_axes=(0, 0, None, None, None, None)))
-
-
-def evaluate_designs(s: sweep.Setup, combo: np.ndarray, values: np.ndarray):
+def evaluate_designs(s, combo: np.ndarray, values: np.ndarray):
     """Exact (margins, status, f, feasible) of designs given by pair index and
     (k_s, g1, g2) values (n × 3, SI). Host arrays out."""
-    ds = s.space
-    k = _exact_kernel(len(ds.combos), ds.gain_mode == "targets", s.objectives, s.controller)
-    out = k(jnp.asarray(combo, dtype=jnp.int64), jnp.asarray(values, dtype=jnp.float64),
-            _device_arrays(ds), s.req, s.lim, s.sensor_resolution)
-    return tuple(np.asarray(v) for v in jax.device_get(out))
+    e = kernel.evaluate_designs(s.problem, combo, values)
+    return e.margins, e.status, e.objectives, e.feasible
 
 
 # ---------------------------------------------------------------------------------------------
@@ -335,8 +284,7 @@ def _solve_key(settings: RefineSettings) -> tuple:
 
 
 @functools.lru_cache(maxsize=8)
-def _solver(n_combos: int, targets: bool, names: tuple[str, ...], box: Box,
-            varying: tuple[int, ...], key: tuple, controller=None,
+def _solver(box: Box, varying: tuple[int, ...], key: tuple,
             margin_scale: tuple[float, ...] | None = None):
     """jit(vmap(solve one scalarized problem, then evaluate its final design exactly)) for a
     given study shape and solver settings `key` (see `_solve_key`). The exact re-evaluation
@@ -354,11 +302,10 @@ def _solver(n_combos: int, targets: bool, names: tuple[str, ...], box: Box,
     def feasible_of(g, status, f):
         return (status == 0) & jnp.all(g <= 0) & jnp.all(jnp.isfinite(f))
 
-    def one_problem(ic, y0, w, ideal, span, arrays, req, lim, resolution):
+    def one_problem(ic, y0, w, ideal, span, problem):
         def parts(y):
             values = box.to_values(y)
-            g, status, f = design_one(ic, values, arrays, n_combos, targets, req, lim,
-                                      resolution, names, controller)
+            g, status, f = design_one(problem, ic, values)
             z = (f[vary] - ideal) / span
             s = tau * jax.nn.logsumexp(w * (z - UTOPIA) / tau) + AUGMENT * jnp.sum(w * z)
             record = (values, f, feasible_of(g, status, f))
@@ -392,14 +339,13 @@ def _solver(n_combos: int, targets: bool, names: tuple[str, ...], box: Box,
         (y, _, _, _), path = jax.lax.scan(step, (y0, opt.init(y0), lam0, mu0),
                                           jnp.arange(rounds * steps))
         values = box.to_values(y)
-        g, status, f = design_one(ic, values, arrays, n_combos, targets, req, lim, resolution,
-                                  names, controller)
+        g, status, f = design_one(problem, ic, values)
         t = rounds * steps
         path_values, path_f, path_ok = path
         return (values, f, feasible_of(g, status, f), jnp.reshape(path_values, (t, 3)),
                 jnp.reshape(path_f, (t, -1)), jnp.reshape(path_ok, (t,)))
 
-    return jax.jit(jax.vmap(one_problem, in_axes=(0, 0, 0, 0, 0, None, None, None, None)))
+    return jax.jit(jax.vmap(one_problem, in_axes=(0, 0, 0, 0, 0, None)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -429,7 +375,7 @@ continuous force), not on k_s or the gains (sea_opt.constraints), and the Limits
 that sets each (0: unset, the margin is −inf and never binds)."""
 
 
-def screen_pairs(s: sweep.Setup) -> tuple[np.ndarray, int]:
+def screen_pairs(s) -> tuple[np.ndarray, int]:
     """(pairs that pass every pair-only constraint, evaluations spent): one evaluation per
     pair, at the middle k_s and the first gain values. A pair failing a pair-only margin
     fails it at every design, so dropping it loses no feasible design. Without a pair-only
@@ -469,7 +415,7 @@ def start_index(ds: space.DesignSpace, k_s_count: int = 0, pairs: np.ndarray | N
     return np.ravel_multi_index(tuple(g.ravel() for g in grid), ds.shape)
 
 
-def start_grid(s: sweep.Setup, settings: RefineSettings) -> GridResult:
+def start_grid(s, settings: RefineSettings) -> GridResult:
     """The grid refinement starts from: the pairs passing `screen_pairs`, with
     `settings.start_k_s_count` k_s values and `settings.start_gain_count` values of each
     gain (0: all of the study's). A pair with no feasible design there is sampled again with
@@ -511,55 +457,23 @@ start grid and the interpolated designs all run in batches of this size (the las
 so one compiled program serves the three, whatever their counts."""
 
 
-def _exact_batches(s: sweep.Setup, combo: np.ndarray, values: np.ndarray):
+def _exact_batches(s, combo: np.ndarray, values: np.ndarray):
     """(margins, status, f, feasible) host arrays of designs (pair, (k_s, g1, g2) values)
-    through `_exact_kernel` in EXACT_BATCH-sized padded batches, every batch dispatched
-    before the first transfer."""
-    ds = s.space
-    n = int(combo.size)
-    k = len(s.objectives)
-    if n == 0:
-        return (np.empty((0, len(s.constraint_names))), np.empty(0, dtype=np.int64),
-                np.empty((0, k)), np.empty(0, dtype=bool))
-    kernel = _exact_kernel(len(ds.combos), ds.gain_mode == "targets", s.objectives,
-                           s.controller)
-    arrays = _device_arrays(ds)
-    outs = []
-    for start in range(0, n, EXACT_BATCH):
-        m = min(EXACT_BATCH, n - start)
-        sl = np.full(EXACT_BATCH, start, dtype=np.int64)
-        sl[:m] = np.arange(start, start + m)
-        outs.append((m, kernel(jnp.asarray(combo[sl], dtype=jnp.int64),
-                               jnp.asarray(values[sl], dtype=jnp.float64), arrays, s.req,
-                               s.lim, s.sensor_resolution)))
-    got = [(m, jax.device_get(o)) for m, o in outs]
-    return tuple(np.concatenate([np.asarray(o[j])[:m] for m, o in got]) for j in range(4))
+    through the kernel in EXACT_BATCH-sized padded batches, every batch dispatched before
+    the first transfer (sea_opt.kernel.evaluate_designs)."""
+    e = kernel.evaluate_designs(s.problem, combo, values, chunk=EXACT_BATCH)
+    return e.margins, e.status, e.objectives, e.feasible
 
 
-def _grid_outputs(s: sweep.Setup, index: np.ndarray):
-    """(margins, f, feasible) of flat grid indices through the sweep's batched kernel, in
-    padded chunks of the study's chunk size (or fewer)."""
-    ds = s.space
-    n = index.size
-    k = len(s.objectives)
-    if n == 0:
-        return (np.empty((0, len(s.constraint_names))), np.empty((0, k)),
-                np.empty(0, dtype=bool))
-    chunk = min(s.config["outputs"]["chunk_size"], n)
-    kernel = sweep._batched_kernel(ds.shape, ds.gain_mode == "targets", s.objectives,
-                                   s.controller)
-    arrays = _device_arrays(ds)
-    outs = []
-    for start in range(0, n, chunk):
-        m = min(chunk, n - start)
-        idx = np.full(chunk, index[start], dtype=np.int64)
-        idx[:m] = index[start:start + m]
-        outs.append((m, kernel(jnp.asarray(idx), arrays, s.req, s.lim, s.sensor_resolution)))
-    got = [(m, jax.device_get(o)) for m, o in outs]
-    return tuple(np.concatenate([np.asarray(o[j])[:m] for m, o in got]) for j in (1, 3, 4))
+def _grid_outputs(s, index: np.ndarray):
+    """(margins, f, feasible) of flat grid indices through the kernel, in padded chunks of
+    the study's chunk size (or fewer)."""
+    chunk = max(1, min(s.config["outputs"]["chunk_size"], index.size))
+    e = kernel.evaluate_indices(s.problem, s.axes, index, chunk)
+    return e.margins, e.objectives, e.feasible
 
 
-def evaluate_grid(s: sweep.Setup, index: np.ndarray | None = None) -> GridResult:
+def evaluate_grid(s, index: np.ndarray | None = None) -> GridResult:
     """Grid candidates (all, or the flat indices `index`) through the sweep's batched
     kernel, chunk by chunk (memory: n × k objectives; for the study's coarse grid, not for
     huge sweeps: use sweep.run_sweep)."""
@@ -725,21 +639,18 @@ def _problems(box: Box, vary: np.ndarray, W, pairs: np.ndarray, combo: np.ndarra
     return tuple(np.concatenate(r) for r in (rows_c, rows_y, rows_w, rows_ideal, rows_span))
 
 
-def _stage(s: sweep.Setup, box: Box, varying: tuple[int, ...], settings: RefineSettings,
+def _stage(s, box: Box, varying: tuple[int, ...], settings: RefineSettings,
            rows) -> Stage:
     """Solve the problems `rows` in CHUNK-sized batches (one compiled program)."""
-    ds = s.space
-    solve = _solver(len(ds.combos), ds.gain_mode == "targets", s.objectives, box, varying,
-                    _solve_key(settings), s.controller, _margin_scale(s.constraint_names))
-    arrays = _device_arrays(ds)
+    solve = _solver(box, varying, _solve_key(settings), _margin_scale(s.constraint_names))
+    problem = s.problem
     n = rows[0].shape[0]
     outs = []
     for start in range(0, n, CHUNK):
         m = min(CHUNK, n - start)
         sl = np.arange(start, start + CHUNK)
         sl[m:] = start  # padding rows: copies of the first, dropped below
-        outs.append((m, solve(*(jnp.asarray(r[sl]) for r in rows), arrays, s.req, s.lim,
-                              s.sensor_resolution)))
+        outs.append((m, solve(*(jnp.asarray(r[sl]) for r in rows), problem)))
     # One transfer per batch after every batch has been dispatched.
     got = [(m, jax.device_get(o)) for m, o in outs]
     values, f, feasible, path_values, path_f, path_feasible = (
@@ -799,7 +710,7 @@ def _with_stage(front, st):
                   np.concatenate([front[2], V]), order=False)
 
 
-def _densify(s: sweep.Setup, box: Box, vary: np.ndarray, front, count: int) -> Stage:
+def _densify(s, box: Box, vary: np.ndarray, front, count: int) -> Stage:
     """Interpolated designs between neighbouring front designs of each pair, evaluated
     exactly (`_exact_batches`: the program the screen and the start grid use)."""
     combo, y = _segments(box, vary, *front, count)
@@ -811,7 +722,7 @@ def _densify(s: sweep.Setup, box: Box, vary: np.ndarray, front, count: int) -> S
                  path_feasible=np.empty((combo.size, 0), dtype=bool), steps=0)
 
 
-def refine(s: sweep.Setup, settings: RefineSettings | None = None,
+def refine(s, settings: RefineSettings | None = None,
            grid: GridResult | None = None) -> RefineResult:
     """Refine the study's front: grid → stage 1 (every pair with a feasible grid point,
     `scalarizations` weights each) → stage 2 (the pairs on the merged front,
@@ -932,7 +843,7 @@ def non_dominated_3d(F: np.ndarray) -> np.ndarray:
     return keep
 
 
-def _non_dominated(F: np.ndarray) -> np.ndarray:
+def non_dominated_rows(F: np.ndarray) -> np.ndarray:
     """3 objectives: `non_dominated_3d` while f₀ (the actuator mass) takes at most 1000
     values, where its per-value staircase merge is the faster (measured in
     benchmarks/bench_nondominated.py), else `pareto.non_dominated_fast`; 4 objectives:
@@ -950,7 +861,7 @@ def _front(F, C, V, order: bool = True):
     """Non-dominated rows, sorted lexicographically (deterministic order) unless order=False."""
     if F.shape[0] == 0:
         return F, C.astype(np.int64), V
-    keep = _non_dominated(F)
+    keep = non_dominated_rows(F)
     F, C, V = F[keep], C[keep], V[keep]
     return _ordered(F, C, V) if order else (F, C, V)
 
@@ -961,7 +872,7 @@ def _ordered(F, C, V):
     return F[order], C[order].astype(np.int64), V[order]
 
 
-def effort_curve(s: sweep.Setup, r: RefineResult, grid: GridResult,
+def effort_curve(s, r: RefineResult, grid: GridResult,
                  points: int = 8) -> list[tuple[int, np.ndarray]]:
     """(evaluations, merged front) had each stage stopped early: after 1 … steps + 1
     evaluations per problem (`points` log-spaced counts per stage, the last included), the
@@ -995,288 +906,3 @@ def effort_curve(s: sweep.Setup, r: RefineResult, grid: GridResult,
 def settings_from_config(section: dict) -> RefineSettings:
     """RefineSettings from a resolved [refine] section (sea_opt.sweep_config.REFINE_KEYS)."""
     return RefineSettings(**{k: v for k, v in section.items() if k != "enabled"})
-
-
-@functools.lru_cache(maxsize=8)
-def _metrics_kernel(n_combos: int, targets: bool, controller=None):
-    """jit(vmap) of the sweep kernel's (metrics, margins, status) at off-grid values."""
-    def one(ic, values, arrays, req, lim, resolution):
-        a = _one_point(arrays, values)
-        metrics, g, status, _ = sweep.candidate(ic, a, (n_combos, 1, 1, 1), targets, req, lim,
-                                                resolution, controller)
-        return metrics, g, status
-
-    return jax.jit(jax.vmap(one, in_axes=(0, 0, None, None, None, None)))
-
-
-def design_metrics(s: sweep.Setup, combo: np.ndarray, values: np.ndarray):
-    """(metrics (n × len(sweep.METRIC_NAMES)), margins, status) of off-grid designs."""
-    ds = s.space
-    k = _metrics_kernel(len(ds.combos), ds.gain_mode == "targets", s.controller)
-    out = k(jnp.asarray(combo, dtype=jnp.int64), jnp.asarray(values, dtype=jnp.float64),
-            _device_arrays(ds), s.req, s.lim, s.sensor_resolution)
-    return tuple(np.asarray(v) for v in jax.device_get(out))
-
-
-def verify_designs(s: sweep.Setup, vs, combo: np.ndarray, values: np.ndarray):
-    """The study's time-domain stage (sea_opt.verify: same scenarios, margins and seeds'
-    rule) on off-grid designs. Returns a sea_opt.verify.VerifyResult whose `index` is the
-    row number 0 … n−1; the sensor noise of row i is seeded by (seed, grid size + i), a key
-    no grid design uses."""
-    from . import verify
-
-    t0 = time.perf_counter()
-    ds = s.space
-    n = int(combo.size)
-    cols = verify.plant_columns(s, combo, values[:, 0], values[:, 1], values[:, 2])
-    keys = (ds.size + np.arange(n, dtype=np.int64)).astype(np.uint32)
-    roll, radius, _ = verify.rollout_columns(vs, cols, keys)
-    G, met = verify.margins_and_metrics(vs, roll, radius, cols)
-    return verify.VerifyResult(mode="refined", index=np.arange(n, dtype=np.int64), metrics=met,
-                               margins=G, constraint_names=vs.constraint_names,
-                               passed=np.all(G <= 0, axis=1), settings=vs,
-                               timings={"refine_verify_s": time.perf_counter() - t0},
-                               noise_keys=keys)
-
-
-def _rows(vr, rows: np.ndarray):
-    """The VerifyResult of designs `rows` only, renumbered 0 … len(rows)−1."""
-    from dataclasses import replace
-
-    return replace(vr, index=np.arange(rows.size, dtype=np.int64),
-                   metrics={k: np.asarray(v)[rows] for k, v in vr.metrics.items()},
-                   margins=vr.margins[rows], passed=vr.passed[rows],
-                   noise_keys=None if vr.noise_keys is None else vr.noise_keys[rows])
-
-
-@dataclass
-class StudyRefinement:
-    """The merged front of a study: grid designs (flat indices) and refined designs.
-
-    grid_index, grid_f: the study front's grid designs still on the merged front; combo,
-    values (k_s [N/m or N m/rad], then ω_c [rad/s] and ζ_c, or K_p and K_d [s]), f: the
-    refined designs on it (minimization form); verified: their time-domain VerifyResult
-    (row i ↔ refined design i) when the study has [verify], else None; summary: counts and
-    timings for summary.json; rejected_combo, rejected_values, rejected_verified: the refined
-    designs on the closed-form merged front that the time domain rejected, and their
-    VerifyResult (None without rejections).
-    """
-
-    grid_index: np.ndarray
-    grid_f: np.ndarray
-    combo: np.ndarray
-    values: np.ndarray
-    f: np.ndarray
-    verified: object
-    summary: dict
-    sweep_front_f: np.ndarray
-    rejected_combo: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=np.int64))
-    rejected_values: np.ndarray = field(default_factory=lambda: np.empty((0, 3)))
-    rejected_verified: object = None
-
-    @property
-    def front_f(self) -> np.ndarray:
-        return np.concatenate([self.grid_f, self.f])
-
-    def summary_for(self, ideal, nadir, seed: int = 0) -> dict:
-        """The summary plus the hypervolumes of the sweep's front and of the merged front,
-        both normalized by (ideal, nadir) (the sweep's grid front's, recorded as
-        normalization_sweep_front), reference point 1.1, computed the same way
-        (sea_opt.quality: exact for 3 and 4 objectives)."""
-        from . import quality
-
-        out = dict(self.summary)
-        if ideal is not None and self.front_f.shape[0]:
-            grid = quality.normalized_hypervolume(self.sweep_front_f, ideal, nadir, seed)
-            merged = quality.normalized_hypervolume(self.front_f, ideal, nadir, seed)
-            out["hypervolume_sweep_front"] = grid
-            out["hypervolume_merged_front"] = merged
-            out["normalization_sweep_front"] = {"ideal": [float(x) for x in ideal],
-                                                "nadir": [float(x) for x in nadir]}
-            out["note"] = ("pareto.csv holds the merged front (column source); the chosen "
-                           "designs, the plots, and front_size, normalization and hypervolume "
-                           "of summary.json are the merged front's; the two hypervolumes here "
-                           "are both normalized by the sweep's grid front "
-                           "(normalization_sweep_front)")
-        return out
-
-    def line(self) -> str:
-        s = self.summary
-        t = s["timings"]["refine_total_s"]
-        out = (f"refinement: {s['evaluations']} evaluations in {t:.2f} s, "
-               f"{s['front_refined_rows']} refined + {s['front_grid_rows']} grid designs on "
-               f"the merged front (pareto.csv)")
-        return out + (f"\nnote: {s['hint']}" if s.get("hint") else "")
-
-
-def _merge(grid_f: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Masks of the grid rows and the refined rows on the front of their union."""
-    A = np.concatenate([grid_f, f])
-    keep = _non_dominated(A) if A.shape[0] else np.zeros(0, dtype=bool)
-    return keep[:grid_f.shape[0]], keep[grid_f.shape[0]:]
-
-
-def for_study(s: sweep.Setup, front_index: np.ndarray, front_f: np.ndarray,
-              vr=None) -> StudyRefinement:
-    """Refine a study (settings from its [refine] section) and merge the refined designs into
-    its front (`front_index`, `front_f`: the sweep's front, after the time-domain stage when
-    there is one). With [verify] on (`s.verify`), the refined designs that reach the merged
-    closed-form front are rolled out with the same scenarios; those failing are dropped and
-    the front merged again. Deterministic for a given study."""
-    t0 = time.perf_counter()
-    st = settings_from_config(s.config["refine"])
-    r = refine(s, st)
-    ok = r.feasible
-    f, combo, values = r.archive()
-    # Rows that repeat another's objectives add nothing to the front (several solves of one
-    # pair can take the same first step): the first of equal (pair, objectives) rows is kept,
-    # and a refined design equal in objectives to a grid design gives way to the grid row.
-    if f.shape[0]:
-        _, first = np.unique(np.column_stack([combo, f]), axis=0, return_index=True)
-        first = np.sort(first)
-        combo, values, f = combo[first], values[first], f[first]
-        on_grid = {tuple(row) for row in front_f.tolist()}
-        new = np.array([tuple(row) not in on_grid for row in f.tolist()], dtype=bool)
-        combo, values, f = combo[new], values[new], f[new]
-    g_keep, r_keep = _merge(front_f, f)
-    combo, values, f = combo[r_keep], values[r_keep], f[r_keep]
-    # Evaluated again by the kernel pareto.csv's columns come from (a separate program):
-    # a design whose margin rounds the other way there is dropped, never reported.
-    recheck = np.ones(combo.size, dtype=bool)
-    if combo.size:
-        _, g_check, status_check = design_metrics(s, combo, values)
-        recheck = (status_check == 0) & np.all(g_check <= 0, axis=1)
-    dropped_on_recheck = int((~recheck).sum())
-    if dropped_on_recheck:
-        combo, values, f = combo[recheck], values[recheck], f[recheck]
-        g_keep, r_keep = _merge(front_f, f)
-        combo, values, f = combo[r_keep], values[r_keep], f[r_keep]
-    order = np.lexsort(tuple(f[:, j] for j in range(f.shape[1] - 1, -1, -1)))
-    combo, values, f = combo[order], values[order], f[order]
-    on_closed_form_front = int(combo.size)
-    verified = None
-    rejected = 0
-    rejected_by: dict[str, int] = {}
-    rejected_designs: dict = {}
-    hint = None
-    if vr is not None and s.verify is not None and combo.size:
-        verified = verify_designs(s, s.verify, combo, values)
-        passed = verified.passed
-        rejected = int((~passed).sum())
-        G = verified.margins
-        rejected_by = {n: int(np.sum(~passed & (G[:, j] > 0)))
-                       for j, n in enumerate(verified.constraint_names)}
-        rejected_by = {n: c for n, c in rejected_by.items() if c}
-        if (s.controller is None and rejected == combo.size
-                and rejected_by.get("rollout_sampled_stability", 0) > rejected // 2):
-            hint = ("every refined design failed the time domain, most of them for sampled-loop "
-                    "stability, which the closed-form stage does not apply without "
-                    "[controller]: set [controller] sample_rate_hz (and delay_samples, "
-                    "derivative_cutoff_hz) as in [verify] so that the sweep and the refinement "
-                    "apply it")
-        if rejected:
-            gone = np.flatnonzero(~passed)
-            rejected_designs = dict(rejected_combo=combo[gone], rejected_values=values[gone],
-                                    rejected_verified=_rows(verified, gone))
-            combo, values, f = combo[passed], values[passed], f[passed]
-            g_keep, r_keep = _merge(front_f, f)
-            combo, values, f = combo[r_keep], values[r_keep], f[r_keep]
-            verified = _rows(verified, np.flatnonzero(passed)[r_keep])
-    summary = {
-        "settings": {k: getattr(st, k) for k in st.__dataclass_fields__},
-        "problems": [x.problems for x in r.stages],
-        "evaluations_per_problem": [x.steps + 1 for x in r.stages],
-        "evaluations": r.evaluations,
-        "pair_screen_evaluations": r.screen_evaluations,
-        "start_grid_candidates": r.grid_candidates,
-        "refined_feasible": int(ok.sum()),
-        "refined_infeasible_dropped": int((~ok).sum()),
-        "evaluated_feasible_off_grid": int(r.archive()[0].shape[0]),
-        "dropped_on_recheck": dropped_on_recheck,
-        "refined_on_closed_form_front": on_closed_form_front,
-        "refined_rejected_by_time_domain": rejected if verified is not None else None,
-        "refined_rejected_by_reason": rejected_by if verified is not None else None,
-        "front_size_grid": int(front_index.size),
-        "front_size_merged": int(g_keep.sum() + combo.size),
-        "front_grid_rows": int(g_keep.sum()),
-        "front_refined_rows": int(combo.size),
-        "hint": hint,
-        "timings": {**{k: float(v) for k, v in r.seconds.items()},
-                    **(verified.timings if verified is not None else {}),
-                    "refine_total_s": time.perf_counter() - t0},
-    }
-    return StudyRefinement(grid_index=front_index[g_keep], grid_f=front_f[g_keep],
-                           combo=combo, values=values, f=f, verified=verified,
-                           summary=summary, sweep_front_f=front_f, **rejected_designs)
-
-
-def refined_rows(s: sweep.Setup, rr: StudyRefinement, vr=None) -> list[list[str]]:
-    """pareto.csv rows of the refined designs, in sweep.design_rows' columns: the index is
-    empty (off the grid), the design variables are the refined values in user units."""
-    return design_rows(s, rr.combo, rr.values, rr.verified if vr is not None else None)
-
-
-def design_rows(s: sweep.Setup, combo: np.ndarray, values: np.ndarray,
-                verified=None) -> list[list[str]]:
-    """sweep.design_rows' columns for off-grid designs (pair, (k_s, g1, g2) values), with the
-    time-domain columns from `verified` (row i ↔ design i) when given."""
-    from . import model
-    from ._types import TWO_PI
-
-    if combo.size == 0:
-        return []
-    metrics, g, status = design_metrics(s, combo, values)
-    ds = s.space
-    ff = format_float
-    rows = []
-    for r in range(combo.size):
-        c = ds.combos[combo[r]]
-        mt = metrics[r]
-        k_s, g1, g2 = values[r]
-        if ds.gain_mode == "targets":
-            g1 = g1 / TWO_PI  # omega_c_hz
-        rows.append([
-            "", c.motor, c.transmission, ff(c.lead_mm) if not s.rotary else ff(c.reduction),
-            ff(k_s), ff(g1), ff(g2), ff(c.m_m), ff(c.b_m), ff(c.F_sat), ff(c.V_sat),
-            ff(c.F_cont), ff(c.mass), ff(mt[0] / TWO_PI), ff(mt[1] / TWO_PI),
-            *[ff(x) for x in mt[2:9]], ff(mt[9] / TWO_PI), ff(mt[10] / TWO_PI), ff(mt[11]),
-            ff(mt[12]), ff(mt[13]), ff(mt[14]),
-            *[ff(x) if np.isfinite(x) else ("-inf" if x < 0 else "") for x in g[r]],
-            model.describe_status(int(status[r])),
-        ])
-    if verified is not None:
-        cells = sweep._verify_cells(verified, np.arange(combo.size, dtype=np.int64))
-        rows = [a + b for a, b in zip(rows, cells, strict=True)]
-    return rows
-
-
-def write_pareto(path, s: sweep.Setup, rr: StudyRefinement, vr=None, block: int = 4096) -> None:
-    """pareto.csv of the merged front: sweep.design_rows' columns plus `source` (grid or
-    refined); grid rows first (by flat index), then refined rows (by objectives)."""
-    _write_sourced(path, s, rr.grid_index, refined_rows(s, rr, vr), vr, block)
-
-
-def write_rejected(path, s: sweep.Setup, rr: StudyRefinement, grid_index: np.ndarray, vr,
-                   block: int = 4096) -> None:
-    """time_domain_rejected.csv with [refine]: the closed-form front's grid designs
-    `grid_index` and the refined designs on the closed-form merged front that the time domain
-    rejected, in pareto.csv's columns (`source` included); grid rows first."""
-    rows = design_rows(s, rr.rejected_combo, rr.rejected_values, rr.rejected_verified) \
-        if rr.rejected_verified is not None else []
-    _write_sourced(path, s, grid_index, rows, vr, block)
-
-
-def _write_sourced(path, s: sweep.Setup, grid_index: np.ndarray, refined: list[list[str]], vr,
-                   block: int) -> None:
-    import csv
-
-    header, _ = sweep.design_rows(s, grid_index[:0], vr)
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        w.writerow([*header, "source"])
-        for start in range(0, grid_index.size, block):
-            w.writerows(row + ["grid"] for row in
-                        sweep.design_rows(s, grid_index[start:start + block], vr)[1])
-        if refined and len(refined[0]) != len(header):
-            raise RuntimeError("refined rows do not match the grid columns")
-        w.writerows(row + ["refined"] for row in refined)

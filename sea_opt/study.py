@@ -6,23 +6,15 @@ docs/study-config.md) and "paper-reproduction" (sea_opt.paper).
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 import tomllib
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import ConfigError, UserError
-
-
-@dataclass(frozen=True)
-class StudySummary:
-    """What a finished study reports: the results folder and a few closing lines to print."""
-
-    out_dir: Path
-    lines: list[str]
+from .paper import run_paper_study
+from .results import StudySummary, config_hash  # noqa: F401  (re-exported)
+from .sweep import run_sweep_study
 
 
 def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> dict:
@@ -63,12 +55,6 @@ def apply_override(config: dict, item: str, path: Path) -> None:
     node[parts[-1]] = value
 
 
-def config_hash(config: dict) -> str:
-    """SHA-256 of the resolved config in canonical JSON: the same config, the same hash."""
-    blob = json.dumps(config, sort_keys=True, separators=(",", ":"), default=str)
-    return hashlib.sha256(blob.encode()).hexdigest()
-
-
 def run_study(path: str | os.PathLike, out_dir: str | os.PathLike | None = None,
               overrides: Sequence[str] = (), quiet: bool = False,
               resume: bool = False) -> StudySummary:
@@ -88,12 +74,8 @@ def run_study(path: str | os.PathLike, out_dir: str | os.PathLike | None = None,
     if resume and kind == "paper-reproduction":
         raise UserError(f"{p}: --resume applies to design-sweep studies; study.kind is {kind!r}")
     if kind == "paper-reproduction":
-        from .paper import run_paper_study
-
         return run_paper_study(config, p, target, quiet=quiet)
     if kind == "design-sweep":
-        from .sweep import run_sweep_study
-
         return run_sweep_study(config, p, target, quiet=quiet, resume=resume)
     raise ConfigError(f"{p}: study.kind must be one of 'design-sweep', 'paper-reproduction', "
                       f"got {kind!r}")

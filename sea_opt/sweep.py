@@ -11,11 +11,9 @@ written atomically (summary.json, pareto.csv, ks_intervals.csv, plots).
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import functools
 import hashlib
-import io
 import json
 import math
 import resource
@@ -29,18 +27,23 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import catalog, constraints, model, pareto, space
+from . import batching, catalog, constraints, kernel, model, pareto, quality, refine_study, space
+from . import checkpoint as ckpt
+from . import verify as verify_stage
 from ._types import TWO_PI
 from .errors import ConfigError, UserError
-from .hardware import Gearbox, Plant, Spring
+from .hardware import Gearbox, Spring
 from .io import atomic_directory, format_float
-from .study import StudySummary, config_hash
-from .sweep_config import OBJECTIVES, resolve
+from .objectives import OBJECTIVES
+from .plots import study as plots_study
+from .results import StudySummary, config_hash
+from .rows import csv_text as _csv_text
+from .rows import design_rows, grid_evals, verify_cells, write_rows_csv  # noqa: F401
+from .sampled import Controller
+from .sweep_config import resolve
 
-CONSTRAINT_NAMES = tuple(constraints.CONSTRAINTS)
-METRIC_NAMES = ("omega_n", "omega_c", "Omega", "B", "B_emf", "Gamma", "zeta_c", "K_p", "K_d",
-                "lfb", "cl_bandwidth", "cl_peak", "impedance_max", "stiction_error",
-                "dynamic_range")
+CONSTRAINT_NAMES = kernel.CONSTRAINT_NAMES
+METRIC_NAMES = kernel.METRIC_NAMES
 
 
 # ---------------------------------------------------------------------------------------------
@@ -68,6 +71,18 @@ class Setup:
     def constraint_names(self) -> tuple[str, ...]:
         extra = ("sampled_loop_stability",) if self.controller is not None else ()
         return CONSTRAINT_NAMES + extra
+
+    @functools.cached_property
+    def problem(self) -> kernel.DesignProblem:
+        """The study as a sea_opt.kernel.DesignProblem (float64 device arrays, built once)."""
+        return kernel.DesignProblem.from_space(self.space, self.req, self.lim,
+                                               self.sensor_resolution, self.objectives,
+                                               self.controller)
+
+    @functools.cached_property
+    def axes(self) -> dict:
+        """The grid's k_s, g1, g2 axes as float64 device arrays (sea_opt.kernel.grid_axes)."""
+        return kernel.grid_axes(self.space)
 
 
 def design_space_hash(ds: space.DesignSpace, peak_current_A: float | None = None) -> str:
@@ -201,78 +216,15 @@ def setup(config: dict, path: Path) -> Setup:
     controller = None
     if c["controller"]["sample_rate_hz"] is not None:
         try:
-            from .rollout import Controller
-        except ImportError as exc:  # the rollout engine is a separate module
-            raise ConfigError(f"{path}: [controller] needs sea_opt.rollout ({exc})") from None
-        try:
             controller = Controller(sample_rate_hz=c["controller"]["sample_rate_hz"],
                                     derivative_cutoff_hz=c["controller"]["derivative_cutoff_hz"],
                                     delay_samples=c["controller"]["delay_samples"])
         except ValueError as exc:
             raise ConfigError(f"{path}: [controller]: {exc}") from None
-    from . import verify
-
-    vs = verify.settings(c, path, rotary, req, lim)
+    vs = verify_stage.settings(c, path, rotary, req, lim)
     return Setup(config=c, path=path, space=ds, req=req, lim=lim, sensor_resolution=resolution,
                  objectives=tuple(c["objectives"]["names"]), rotary=rotary,
                  motors={n: motors[n] for n in chosen}, controller=controller, verify=vs)
-
-
-# ---------------------------------------------------------------------------------------------
-# The kernel: ONE candidate
-
-
-def candidate(index, arrays: dict, shape: tuple[int, int, int, int], targets: bool,
-              req: model.Requirements, lim: constraints.Limits, resolution, controller=None):
-    """Every metric, margin and objective of ONE candidate (flat index, traced int64).
-
-    With a (static) rollout Controller the margins gain sampled_loop_stability: spectral
-    radius of the linear sampled loop − 1 (sea_opt.rollout.sampled_spectral_radius_one).
-    """
-    ic, ik, i1, i2 = space.decode(index, shape)
-    p = space.gather(arrays, ic)
-    k_s = arrays["k_s"][ik]
-    plant = Plant(m_m=p["m_m"], b_m=p["b_m"], k_s=k_s, F_sat=p["F_sat"], V_sat=p["V_sat"])
-    a, b = arrays["g1"][i1], arrays["g2"][i2]
-    if targets:  # static Python flag (the study's gain mode), not a traced value
-        gains = model.gains_for(plant, a, b)
-    else:
-        gains = model.Gains(K_p=a, K_d=b)
-    m = model.metrics(plant, gains, req)
-    cand = constraints.Candidate(plant=plant, gains=gains, metrics=m, continuous_force=p["F_cont"])
-    g = constraints.margins(cand, lim)
-    if controller is not None:  # static: the study's choice, not a traced value
-        from .rollout import sampled_spectral_radius_one
-
-        radius = sampled_spectral_radius_one(plant, gains, controller)
-        g = jnp.concatenate([g, jnp.reshape(radius - 1.0, (1,))])
-    status = model.status_flags(plant, gains, m)
-    dyn = jnp.where(resolution > 0, plant.F_sat / (k_s * resolution), jnp.nan)
-    gr = m.groups
-    metrics = jnp.stack([gr.omega_n, gr.omega_c, gr.Omega, gr.B, gr.B_emf, gr.Gamma, gr.zeta_c,
-                         gains.K_p, gains.K_d, m.lfb, m.cl_bandwidth, m.cl_peak,
-                         m.impedance_max, m.stiction_error, dyn])
-    objectives = {
-        "actuator_mass": p["mass"], "large_force_bandwidth": m.lfb / TWO_PI,
-        "impedance_max": m.impedance_max, "stiction_error": m.stiction_error,
-        "closed_loop_bandwidth": m.cl_bandwidth / TWO_PI, "dynamic_range": dyn,
-        "continuous_force": p["F_cont"],
-    }
-    return metrics, g, status, objectives
-
-
-@functools.lru_cache(maxsize=8)
-def _batched_kernel(shape, targets: bool, objective_names: tuple[str, ...], controller=None):
-    signs = jnp.array([1.0 if OBJECTIVES[n][0] == "min" else -1.0 for n in objective_names])
-
-    def one(index, arrays, req, lim, resolution):
-        metrics, g, status, obj = candidate(index, arrays, shape, targets, req, lim, resolution,
-                                            controller)
-        f = jnp.stack([obj[n] for n in objective_names]) * signs
-        feasible = (status == 0) & jnp.all(g <= 0) & jnp.all(jnp.isfinite(f))
-        return metrics, g, status, f, feasible
-
-    return jax.jit(jax.vmap(one, in_axes=(0, None, None, None, None)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -322,11 +274,9 @@ def checkpoint_key(s: Setup) -> str:
     outputs.checkpoint_interval_s, the design space's hash, the candidate count, the
     constraint and objective names, x64, and the sea-opt, jax and jaxlib versions and backend
     (chunks computed by another compiler would not give the same bytes)."""
-    from . import checkpoint
-
     cfg = {sec: dict(v) for sec, v in _json_safe(s.config).items()}
     cfg["outputs"].pop("checkpoint_interval_s", None)
-    return checkpoint.key({"config": cfg, "design_space_sha256": design_space_hash(s.space),
+    return ckpt.key({"config": cfg, "design_space_sha256": design_space_hash(s.space),
                            "candidates": s.space.size, "constraints": list(s.constraint_names),
                            "objectives": list(s.objectives),
                            "x64": bool(jax.config.jax_enable_x64),
@@ -432,17 +382,14 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
     checkpoint: write the running state every `interval_s` and, with `resume`, continue
     from a checkpoint written for the same config and design space (sea_opt.checkpoint);
     ignored with keep_candidates (those rows are not checkpointed) or several processes."""
-    from . import batching
-    from . import checkpoint as ckpt
-
     t0 = time.perf_counter()
     ds = s.space
     n = ds.size
     sharding = batching.batch_sharding(devices)
     n_dev = batching.device_count(sharding)
     chunk = batching.plan_chunk(s.config["outputs"]["chunk_size"], max(n, 1), n_dev)
-    kernel = _batched_kernel(ds.shape, ds.gain_mode == "targets", s.objectives, s.controller)
-    arrays = batching.replicate(space.device_arrays(ds), sharding)
+    problem = dataclasses.replace(s.problem, pairs=batching.replicate(s.problem.pairs, sharding))
+    axes = batching.replicate(s.axes, sharding)
     stride = max(1, math.ceil(n / s.config["outputs"]["plot_sample"]))
     names = s.constraint_names
     st = _State(len(names), len(s.objectives), collect_feasible > 0)
@@ -478,9 +425,9 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
         idx = np.arange(start, start + chunk, dtype=np.int64)
         idx[stop - start:] = start  # pad: reuse one compiled shape, padded rows dropped below
         ta = time.perf_counter()
-        metrics, g, status, f, feas = batching.fetch(
-            kernel(batching.shard_batch(idx, sharding), arrays, s.req, s.lim,
-                   s.sensor_resolution))
+        e = batching.fetch(kernel.evaluate_grid_batch(problem, axes,
+                                                      batching.shard_batch(idx, sharding)))
+        metrics, g, status, f, feas = e.metrics, e.margins, e.status, e.objectives, e.feasible
         st.t_eval += time.perf_counter() - ta
         m = stop - start
         g, status, f, feas = g[:m], status[:m], f[:m], feas[:m]
@@ -556,25 +503,9 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
 
 
 def evaluate_indices(s: Setup, index: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(metrics, margins, status) of chosen flat indices (host arrays)."""
-    if index.size == 0:
-        return (np.empty((0, len(METRIC_NAMES))), np.empty((0, len(s.constraint_names))),
-                np.empty(0, dtype=np.int32))
-    kernel = _batched_kernel(s.space.shape, s.space.gain_mode == "targets", s.objectives,
-                             s.controller)
-    arrays = space.device_arrays(s.space)
-    # The sweep's chunk shape, padded: the compiled program is reused, memory stays bounded.
-    chunk = min(s.config["outputs"]["chunk_size"], max(s.space.size, 1))
-    out = ([], [], [])
-    for start in range(0, index.size, chunk):
-        part = np.asarray(index[start:start + chunk], dtype=np.int64)
-        m = part.size
-        padded = np.concatenate([part, np.full(chunk - m, part[0], dtype=np.int64)])
-        metrics, g, status, _, _ = jax.device_get(
-            kernel(jnp.asarray(padded), arrays, s.req, s.lim, s.sensor_resolution))
-        for acc, v in zip(out, (metrics, g, status), strict=True):
-            acc.append(np.asarray(v)[:m])
-    return tuple(np.concatenate(v) for v in out)
+    """(metrics, margins, status) of chosen flat indices (host arrays; sea_opt.kernel)."""
+    e = grid_evals(s, index)
+    return e.metrics, e.margins, e.status
 
 
 # ---------------------------------------------------------------------------------------------
@@ -595,19 +526,19 @@ def ks_intervals(s: Setup) -> IntervalTable | None:
     ds = s.space
     if ds.gain_mode != "targets":
         return None
-    a = ds.combo_arrays
     nc, n1, n2 = len(ds.combos), ds.g1.size, ds.g2.size
     ic, i1, i2 = np.meshgrid(np.arange(nc), np.arange(n1), np.arange(n2), indexing="ij")
     ic, i1, i2 = ic.ravel(), i1.ravel(), i2.ravel()
 
-    def one(m_m, b_m, F_sat, V_sat, F_cont, wc, z):
-        plant = Plant(m_m=m_m, b_m=b_m, k_s=m_m, F_sat=F_sat, V_sat=V_sat)
-        return constraints.ks_interval(plant, wc, z, F_cont, s.req, s.lim)
+    problem = s.problem
+
+    def one(pair, wc, z):  # k_s does not enter the interval: the plant is lumped at k_s = m_m
+        plant, p = kernel.design_plant(problem, pair, problem.pairs["m_m"][pair])
+        return constraints.ks_interval(plant, wc, z, p["F_cont"], s.req, s.lim)
 
     f = jax.jit(jax.vmap(one))
-    res = jax.device_get(f(*(jnp.asarray(a[k][ic]) for k in ("m_m", "b_m", "F_sat", "V_sat",
-                                                                "F_cont")),
-                           jnp.asarray(ds.g1[i1]), jnp.asarray(ds.g2[i2])))
+    res = jax.device_get(f(jnp.asarray(ic, dtype=jnp.int64), jnp.asarray(ds.g1[i1]),
+                           jnp.asarray(ds.g2[i2])))
     lower, upper, fixed = np.asarray(res.lower), np.asarray(res.upper), np.asarray(res.fixed)
     rows = []
     lo_names = constraints.INTERVAL_BOUNDS[:2]
@@ -741,146 +672,30 @@ def design_curves_at(s: Setup, combo: np.ndarray, values: np.ndarray,
     """|G_cl(jω)| [-], |Z(jω)| [N/m or N m/rad] and F_l,max(ω) [N or N m] of designs given as
     (pair index, values = (k_s, g1, g2), SI, the study's gain mode), grid or off-grid, on a
     frequency grid [Hz] (rows: designs, columns: frequencies)."""
-    ds = s.space
-    a = ds.combo_arrays
+    problem = s.problem
     ic = np.asarray(combo, dtype=np.int64)
     values = np.asarray(values, dtype=np.float64)
     w = jnp.asarray(freq_hz * TWO_PI)
 
-    def one(m_m, b_m, F_sat, V_sat, k_s, g1, g2):
-        plant = Plant(m_m=m_m, b_m=b_m, k_s=k_s, F_sat=F_sat, V_sat=V_sat)
-        gains = model.gains_for(plant, g1, g2) if ds.gain_mode == "targets" \
-            else model.Gains(K_p=g1, K_d=g2)
+    def one(pair, k_s, g1, g2):
+        plant, _ = kernel.design_plant(problem, pair, k_s)
+        gains = kernel.design_gains(plant, problem.gain_mode, g1, g2)
         g = model.groups(plant, gains)
         s_ = 1j * w
         gcl = jnp.abs(model.closed_loop(s_, plant, gains))
         z = jnp.abs(model.impedance(s_, plant, gains))
-        lfb = F_sat * model.lfb_ratio(w / g.omega_n, g.B_emf)
+        lfb = plant.F_sat * model.lfb_ratio(w / g.omega_n, g.B_emf)
         return gcl, z, lfb
 
     f = jax.vmap(one)
-    gcl, z, lfb = jax.device_get(f(jnp.asarray(a["m_m"][ic]), jnp.asarray(a["b_m"][ic]),
-                                   jnp.asarray(a["F_sat"][ic]), jnp.asarray(a["V_sat"][ic]),
-                                   jnp.asarray(values[:, 0]), jnp.asarray(values[:, 1]),
-                                   jnp.asarray(values[:, 2])))
+    gcl, z, lfb = jax.device_get(f(jnp.asarray(ic), jnp.asarray(values[:, 0]),
+                                   jnp.asarray(values[:, 1]), jnp.asarray(values[:, 2])))
     return {"freq_hz": freq_hz, "gcl": np.asarray(gcl), "impedance": np.asarray(z),
             "lfb_force": np.asarray(lfb)}
 
 
 # ---------------------------------------------------------------------------------------------
 # Outputs
-
-
-def _units(rotary: bool) -> dict[str, str]:
-    if rotary:
-        return {"force": "N_m", "stiff": "N_m_per_rad", "mass": "kg_m2", "damp": "N_m_s_per_rad",
-                "speed": "rad_per_s"}
-    return {"force": "N", "stiff": "N_per_m", "mass": "kg", "damp": "N_s_per_m",
-            "speed": "m_per_s"}
-
-
-def _verify_columns(s: Setup, vr) -> list[str]:
-    u = _units(s.rotary)
-    f, k = u["force"], u["stiff"]
-    names = {"sampled_radius": "rollout_sampled_radius", "step_overshoot": "rollout_step_overshoot",
-             "step_rise_time_s": "rollout_step_rise_time_s",
-             "step_settling_time_s": "rollout_step_settling_time_s",
-             "sine_amplitude": f"rollout_sine_amplitude_{f}",
-             "sine_saturation_ratio": "rollout_sine_saturation_ratio",
-             "sine_held_amplitude": f"rollout_sine_held_amplitude_{f}",
-             "sine_lfb_closed_form": f"closed_form_lfb_amplitude_{f}",
-             "static_error": f"rollout_static_error_{f}",
-             "static_error_closed_form": f"closed_form_static_error_{f}",
-             "impedance": f"rollout_impedance_{k}"}
-    return ([names[m] for m in names] + [f"g_{n}" for n in vr.constraint_names]
-            + ["rollout_status", "rollout_verdict"])
-
-
-def _verify_cells(vr, index: np.ndarray) -> list[list[str]]:
-    from .rollout import describe_status
-
-    rows = []
-    pos = vr.lookup(np.asarray(index, dtype=np.int64))
-    keys = [m for m in vr.metrics if m != "status"]
-    for p in pos:
-        if p < 0:
-            rows.append([""] * (len(keys) + len(vr.constraint_names)) + ["", "not verified"])
-            continue
-        cells = [_cell(vr.metrics[k][p]) for k in keys] + [_cell(x) for x in vr.margins[p]]
-        failed = [n for n, x in zip(vr.constraint_names, vr.margins[p], strict=True)
-                  if not x <= 0]
-        rows.append(cells + [describe_status(int(vr.metrics["status"][p])),
-                             "pass" if not failed else "fail: " + " ".join(failed)])
-    return rows
-
-
-def _cell(x) -> str:
-    x = float(x)
-    if math.isnan(x):
-        return "nan"
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return format_float(x)
-
-
-def design_rows(s: Setup, index: np.ndarray, vr=None) -> tuple[list[str], list[list[str]]]:
-    """pareto.csv header and rows: design variables in user units, lumped plant, metrics,
-    margins, objectives; with a sea_opt.verify.VerifyResult also the rollout metrics, margins
-    and verdict. Deterministic text (shortest round-trip floats)."""
-    metrics, g, status = evaluate_indices(s, index)
-    ds = s.space
-    u = _units(s.rotary)
-    ic, ik, i1, i2 = ds.unravel(index)
-    gain_cols = (["omega_c_hz", "zeta_c"] if ds.gain_mode == "targets"
-                 else ["K_p_grid", "K_d_s_grid"])
-    header = (["index", "motor", "transmission", "lead_mm" if not s.rotary else "ratio",
-               f"k_s_{u['stiff']}", *gain_cols,
-               f"m_m_{u['mass']}", f"b_m_{u['damp']}", f"F_sat_{u['force']}",
-               f"V_sat_{u['speed']}", f"F_cont_{u['force']}", "actuator_mass_kg",
-               "omega_n_hz", "omega_c_hz_actual", "Omega", "B", "B_emf", "Gamma", "zeta_c_actual",
-               "K_p", "K_d_s", "lfb_hz", "cl_bandwidth_hz", "cl_peak",
-               f"impedance_max_{u['stiff']}", f"stiction_error_{u['force']}", "dynamic_range",
-               *[f"g_{n}" for n in s.constraint_names], "status"])
-    rows = []
-    ff = format_float
-    for r in range(index.size):
-        combo = ds.combos[ic[r]]
-        mt = metrics[r]
-        g1 = s.config["gains"]["omega_c_hz"][i1[r]] if ds.gain_mode == "targets" \
-            else ds.g1[i1[r]]
-        rows.append([
-            str(int(index[r])), combo.motor, combo.transmission,
-            ff(combo.lead_mm) if not s.rotary else ff(combo.reduction), ff(ds.k_s[ik[r]]),
-            ff(g1), ff(ds.g2[i2[r]]), ff(combo.m_m), ff(combo.b_m), ff(combo.F_sat),
-            ff(combo.V_sat), ff(combo.F_cont), ff(combo.mass),
-            ff(mt[0] / TWO_PI), ff(mt[1] / TWO_PI), *[ff(x) for x in mt[2:9]],
-            ff(mt[9] / TWO_PI), ff(mt[10] / TWO_PI), ff(mt[11]), ff(mt[12]), ff(mt[13]),
-            ff(mt[14]), *[ff(x) if np.isfinite(x) else ("-inf" if x < 0 else "") for x in g[r]],
-            model.describe_status(int(status[r])),
-        ])
-    if vr is not None:
-        header = header + _verify_columns(s, vr)
-        rows = [a + b for a, b in zip(rows, _verify_cells(vr, index), strict=True)]
-    return header, rows
-
-
-def _write_rows_csv(path: Path, s: Setup, index: np.ndarray, block: int = 4096,
-                    vr=None) -> None:
-    """pareto.csv written block by block: memory bounded whatever the front size."""
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        header, _ = design_rows(s, index[:0], vr)
-        w.writerow(header)
-        for start in range(0, index.size, block):
-            w.writerows(design_rows(s, index[start:start + block], vr)[1])
-
-
-def _csv_text(header: list[str], rows: list[list[str]]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    w.writerows(rows)
-    return buf.getvalue()
 
 
 def _versions() -> dict[str, str]:
@@ -917,27 +732,21 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         raise ConfigError(f"{path}: outputs.candidates_parquet with {s.space.size} candidates "
                           f"exceeds outputs.candidates_parquet_max = {o['candidates_parquet_max']}")
     vs = s.verify
-    from . import checkpoint
-
-    ck = Checkpointing(path=checkpoint.path_for(out_dir), interval_s=o["checkpoint_interval_s"],
+    ck = Checkpointing(path=ckpt.path_for(out_dir), interval_s=o["checkpoint_interval_s"],
                        resume=resume)
     res = run_sweep(s, quiet=quiet, keep_candidates=want_parquet,
                     collect_feasible=vs.max_candidates if vs is not None else 0, checkpoint=ck)
     t_post = time.perf_counter()
     vr = verify_summary = None
     if vs is not None:
-        from . import verify
-
         cf_front, cf_front_f = res.front_index, res.front_f
-        vr = verify.verify(s, vs, res.feasible_index, cf_front)
-        res.front_index, res.front_f = verify.verified_front(s, vr)
-        verify_summary = verify.summary(s, vr, cf_front, res.front_index)
+        vr = verify_stage.verify(s, vs, res.feasible_index, cf_front)
+        res.front_index, res.front_f = verify_stage.verified_front(s, vr)
+        verify_summary = verify_stage.summary(s, vr, cf_front, res.front_index)
         res.timings.update(vr.timings)
     refined = None
     if s.config["refine"]["enabled"]:  # gradient refinement merged into pareto.csv
-        from . import refine
-
-        refined = refine.for_study(s, res.front_index, res.front_f, vr)
+        refined = refine_study.for_study(s, res.front_index, res.front_f, vr)
     t_post = time.perf_counter()  # post_s excludes the time-domain stage (timed above)
     intervals = ks_intervals(s)
     header, _ = design_rows(s, res.front_index[:0], vr)
@@ -971,18 +780,18 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     rss_post = _rss()
     with atomic_directory(out_dir) as tmp:
         if refined is None:
-            _write_rows_csv(tmp / "pareto.csv", s, res.front_index, vr=vr)
+            write_rows_csv(tmp / "pareto.csv", s, res.front_index, vr=vr)
         else:
-            refine.write_pareto(tmp / "pareto.csv", s, refined, vr)
+            refine_study.write_pareto(tmp / "pareto.csv", s, refined, vr)
         if vr is not None:
             # The closed-form front's designs the time domain rejected, with the reasons.
             # With [refine], also the refined designs the time domain rejected (column source).
             rej = vr.index[~vr.passed]
             rej = rej[np.isin(rej, cf_front)]
             if refined is None:
-                _write_rows_csv(tmp / "time_domain_rejected.csv", s, rej, vr=vr)
+                write_rows_csv(tmp / "time_domain_rejected.csv", s, rej, vr=vr)
             else:
-                refine.write_rejected(tmp / "time_domain_rejected.csv", s, refined, rej, vr)
+                refine_study.write_rejected(tmp / "time_domain_rejected.csv", s, refined, rej, vr)
         if intervals is not None:
             (tmp / "ks_intervals.csv").write_text(_intervals_csv(intervals, s.rotary),
                                                   encoding="utf-8")
@@ -990,16 +799,12 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             _write_parquet(tmp / "candidates.parquet", s, res)
         plots = []
         if o["plots"]:
-            from .plots import study as plots_study
-
             if refined is None:
                 plots = plots_study.draw_all(tmp, s, res, intervals, chosen, curves)
             else:
                 plots = plots_study.draw_all(tmp, s, res, intervals, chosen, curves,
                                              front_f=refined.grid_f, refined_f=refined.f)
             if vr is not None:
-                from . import verify
-
                 # The chosen designs, and the closed-form knee when the time domain rejected it.
                 shown = _shown_designs(s, vr, chosen, refined)
                 cf_picks = choose(cf_front_f, s.objectives)
@@ -1011,7 +816,7 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                         shown.append(_Shown("closed-form knee", knee, int(kc[0]), kv[0], knee,
                                             _grid_check(vr, knee)))
                 shown_index = np.array([d.index for d in shown], dtype=np.int64)
-                traj = verify.design_trajectories(
+                traj = verify_stage.design_trajectories(
                     s, vs, np.array([d.combo for d in shown], dtype=np.int64),
                     np.array([d.values for d in shown]).reshape(-1, 3),
                     np.array([d.key for d in shown], dtype=np.uint32))
@@ -1116,15 +921,11 @@ def _chosen_entries(s: Setup, chosen: ChosenDesigns, header: list[str], vr,
         return [{"label": lab, "index": int(i), "row": dict(zip(header, next(grid_rows),
                                                                 strict=True))}
                 for lab, i in zip(chosen.labels, chosen.index, strict=True)]
-    from dataclasses import replace
-
-    from . import refine
-
     sel = chosen.refined_row[~chosen.on_grid]
-    sub = replace(refined, combo=refined.combo[sel], values=refined.values[sel],
-                  f=refined.f[sel], verified=None if refined.verified is None
-                  else refine._rows(refined.verified, sel))
-    refined_rows = iter(refine.refined_rows(s, sub, vr))
+    sub = dataclasses.replace(refined, combo=refined.combo[sel], values=refined.values[sel],
+                              f=refined.f[sel], verified=None if refined.verified is None
+                              else refine_study.verify_rows(refined.verified, sel))
+    refined_rows = iter(refine_study.refined_rows(s, sub, vr))
     out = []
     for lab, i in zip(chosen.labels, chosen.index, strict=True):
         source = "grid" if i >= 0 else "refined"
@@ -1175,8 +976,6 @@ def _merged_hypervolume(Z: np.ndarray, seed: int) -> tuple[float, float, str]:
     10^4-10^5 rows: exact for up to 3 objectives (pareto.hypervolume, O(n log n)) and for 4
     while sea_opt.quality.hypervolume_4d's exact slicing allows it; else pareto.hypervolume's
     seeded Monte-Carlo estimate."""
-    from . import quality
-
     if Z.shape[1] == 4:
         try:
             return quality.hypervolume_4d(Z), 0.0, "exact"

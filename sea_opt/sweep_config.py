@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
+from .objectives import OBJECTIVES, VERIFY_OBJECTIVES
 
 REQUIRED = object()
 
@@ -62,17 +63,6 @@ def _names(x) -> bool:
 
 
 NUM = (int, float)
-OBJECTIVES = {
-    "actuator_mass": ("min", "kg", "motor + transmission + spring mass"),
-    "large_force_bandwidth": ("max", "Hz", "large-force bandwidth at F_req (eq 16, B_emf)"),
-    "impedance_max": ("min", "N/m", "max |F_l/x_l| over [0, f_band] (eq 6)"),
-    "stiction_error": ("min", "N", "F_s/(K_p+1) (eq 23)"),
-    "closed_loop_bandwidth": ("max", "Hz", "-3 dB bandwidth of G_cl (eq 5)"),
-    "dynamic_range": ("max", "-", "F_sat over the force resolution k_s x sensor resolution"),
-    "continuous_force": ("max", "N", "continuous motor torque through the transmission"),
-}
-"""Objective name → (sense, unit, meaning). Rotary units: kg m², Hz, N m/rad, N m, -, N m."""
-
 COMMON = {
     "study": {
         "name": Key((str,), REQUIRED, lambda x: bool(x), "a non-empty string",
@@ -246,20 +236,6 @@ ROTARY = {
 
 VERIFY_SCENARIOS = ("step", "sine", "impedance", "stiction")
 """Time-domain checks a [verify] section may run (sea_opt.verify)."""
-
-
-VERIFY_OBJECTIVES = {
-    "rollout_static_error": ("min", "N", "largest |F_d - F_l| on the stiction ramp", "stiction"),
-    "rollout_sine_error": ("min", "-", "|A - A_cmd|/A_cmd of the sine at the operating "
-                           "frequency, saturation on", "sine"),
-    "rollout_sine_held_amplitude": ("max", "N", "largest sine amplitude held without "
-                                    "saturating (eq 12)", "sine"),
-    "rollout_step_overshoot": ("min", "-", "step overshoot, fraction of the step", "step"),
-    "rollout_step_settling_time": ("min", "s", "2 % settling time of the step", "step"),
-    "rollout_impedance": ("min", "N/m", "|F_l|/|x_l| of the imposed-motion test", "impedance"),
-}
-"""Rollout metrics a [verify] section may add to the front's objectives: name → (sense, unit,
-meaning, the scenario that measures it). Rotary units: N m, -, N m, -, s, N m/rad."""
 
 
 def _objective_list(x) -> bool:

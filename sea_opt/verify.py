@@ -36,10 +36,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import model, pareto, space
+from . import kernel, model, pareto, space
 from ._types import TWO_PI
 from .errors import ConfigError
 from .hardware import Plant
+from .objectives import VERIFY_OBJECTIVES
 from .rollout import (
     CPU_COMPILER_OPTIONS,
     STATUS_DIVERGED,
@@ -231,24 +232,10 @@ def neighbourhood(ds: space.DesignSpace, front_index: np.ndarray, k_steps: int) 
 
 def closed_form(s, index: np.ndarray):
     """(metrics, margins, status, objectives in minimization form, feasible) of flat indices,
-    from the
-    sweep's own compiled kernel (chunk shape reused)."""
-    from .sweep import _batched_kernel
-
-    kernel = _batched_kernel(s.space.shape, s.space.gain_mode == "targets", s.objectives,
-                             s.controller)
-    arrays = space.device_arrays(s.space)
+    from the study's one-design kernel (sea_opt.kernel; the sweep's chunk shape reused)."""
     chunk = min(s.config["outputs"]["chunk_size"], max(s.space.size, 1))
-    out = ([], [], [], [], [])
-    for start in range(0, index.size, chunk):
-        part = np.asarray(index[start:start + chunk], dtype=np.int64)
-        m = part.size
-        padded = np.concatenate([part, np.full(chunk - m, part[0], dtype=np.int64)])
-        res = jax.device_get(kernel(jnp.asarray(padded), arrays, s.req, s.lim,
-                                    s.sensor_resolution))
-        for acc, v in zip(out, res, strict=True):
-            acc.append(np.asarray(v)[:m])
-    return tuple(np.concatenate(v) for v in out)
+    e = kernel.evaluate_indices(s.problem, s.axes, index, chunk)
+    return e.metrics, e.margins, e.status, e.objectives, e.feasible
 
 
 def select(s, vs: VerifySettings, feasible_index: np.ndarray | None,
@@ -303,7 +290,7 @@ def _gains_and_groups(plant: Plant, g1, g2, targets: bool):
     """Gains (eqs 19-20 from (ω_c, ζ_c) targets, or the K_p/K_d grid values), ω_n and B_emf
     of a batch of plants (one-candidate model kernels, vmapped)."""
     def one(p, a, b):
-        gains = model.gains_for(p, a, b) if targets else model.Gains(K_p=a, K_d=b)
+        gains = kernel.design_gains(p, "targets" if targets else "grid", a, b)
         gr = model.groups(p, gains)
         return gains, gr.omega_n, gr.B_emf
 
@@ -513,8 +500,6 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
 def objective_values(vr: VerifyResult, rows: np.ndarray) -> np.ndarray:
     """The rollout objectives of verified rows (columns in vr.settings.objectives order),
     in minimization form (maximized ones negated); NaN where a metric is undefined."""
-    from .sweep_config import VERIFY_OBJECTIVES
-
     vs = vr.settings
     m = vr.metrics
     cols = []
@@ -629,8 +614,6 @@ def reasons(vs: VerifySettings, rotary: bool) -> dict[str, str]:
 
 def summary(s, vr: VerifyResult, cf_front_index: np.ndarray, front_index: np.ndarray) -> dict:
     """The time-domain block of summary.json: what ran, on which designs, what it rejected."""
-    from .sweep_config import VERIFY_OBJECTIVES
-
     anyc, prim = vr.rejected_counts()
     n_rej = int((~vr.passed).sum())
     pos = vr.lookup(cf_front_index)

@@ -103,10 +103,10 @@ def test_rejects_other_shapes(shape):
 
 @pytest.mark.parametrize("levels", [5, 2000])
 def test_refine_filter_both_branches(rng, levels):
-    # refine._non_dominated picks non_dominated_3d for few column-0 values, else the new one.
+    # refine.non_dominated_rows picks non_dominated_3d for few column-0 values, else the new one.
     F = rng.random((3000, 3))
     F[:, 0] = rng.integers(0, levels, size=3000)
-    assert np.array_equal(refine._non_dominated(F), brute_force(F))
+    assert np.array_equal(refine.non_dominated_rows(F), brute_force(F))
     G = rng.random((1500, 4))
     G[:, 0] = rng.integers(0, 9, size=1500)
-    assert np.array_equal(refine._non_dominated(G), brute_force(G))
+    assert np.array_equal(refine.non_dominated_rows(G), brute_force(G))

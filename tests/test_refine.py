@@ -7,7 +7,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from sea_opt import constraints, model, pareto, quality, refine, space, sweep
+from sea_opt import constraints, model, pareto, quality, refine, sweep
 from sea_opt._types import TWO_PI
 from sea_opt.hardware import Plant
 from sea_opt.study import load_config
@@ -63,12 +63,9 @@ def test_gradient_matches_central_differences(tiny):
     s, _, _ = tiny
     ds = s.space
     box = refine.Box.of(ds)
-    arrays = space.device_arrays(ds)
-    n = len(ds.combos)
 
     def outputs(y, ic):
-        g, _, f = refine.design_one(ic, box.to_values(y), arrays, n, True, s.req, s.lim,
-                                    s.sensor_resolution, s.objectives)
+        g, _, f = refine.design_one(s.problem, ic, box.to_values(y))
         # the objectives and the finite (k_s- or gain-dependent) margins
         return jnp.concatenate([f, g[jnp.array([0, 1, 7, 8])]])
 
@@ -424,11 +421,9 @@ def test_sampled_loop_margin_gradient_and_refinement(tmp_path):
     assert refine._margin_scale(sweep.setup(load_config(p0), p0).constraint_names) is None
     ds = s.space
     box = refine.Box.of(ds)
-    arrays = space.device_arrays(ds)
 
     def margin(y, ic):
-        g, _, _ = refine.design_one(ic, box.to_values(y), arrays, len(ds.combos), True, s.req,
-                                    s.lim, s.sensor_resolution, s.objectives, s.controller)
+        g, _, _ = refine.design_one(s.problem, ic, box.to_values(y))
         return g[-1]
 
     Y = jnp.asarray([[0.4, 0.3, 0.2], [0.6, 0.9, 0.7], [0.8, 0.5, 0.5]])

@@ -329,7 +329,7 @@ def test_small_matrix_exponential_matches_scipy(rng):
     for omega_h in (1.0, 30.0, 300.0):  # a lightly damped mass-spring over long steps
         mats.append(np.array([[0.0, 1.0], [-omega_h**2, -0.1 * omega_h]]))
     for a in mats:
-        got = np.asarray(ro._expm(a))
+        got = np.asarray(ro.expm_small(a))
         want = scipy.linalg.expm(a)
         assert np.max(np.abs(got - want)) <= 1e-11 * max(np.max(np.abs(want)), 1.0)
 

@@ -2,10 +2,11 @@
 
 import json
 
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from sea_opt import pareto, sweep
+from sea_opt import kernel, pareto, sweep
 from sea_opt.cli import main
 from sea_opt.study import load_config
 
@@ -29,13 +30,8 @@ def test_front_is_exactly_the_non_dominated_feasible_set(tmp_path):
     feasible = (status == 0) & np.all(margins <= 0, axis=1)
     assert res.n_feasible == int(feasible.sum()) > 0
     # Objectives in minimization form for every feasible candidate, straight from the kernel.
-    kernel = sweep._batched_kernel(s.space.shape, True, s.objectives)
-    import jax.numpy as jnp
-
-    from sea_opt import space
-    _, _, _, f, feas = kernel(jnp.arange(s.space.size), space.device_arrays(s.space), s.req,
-                              s.lim, s.sensor_resolution)
-    f, feas = np.asarray(f), np.asarray(feas)
+    e = kernel.evaluate_grid_batch(s.problem, s.axes, jnp.arange(s.space.size))
+    f, feas = np.asarray(e.objectives), np.asarray(e.feasible)
     assert np.array_equal(feas, feasible)
     fi = np.flatnonzero(feasible)
     F = f[fi]

@@ -8,6 +8,8 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from ..identify import UNITS
+
 _PNG = {"dpi": 110, "metadata": {"Software": None}}
 
 
@@ -31,8 +33,6 @@ def plot_fit(result, path: str | Path, max_columns: int = 4) -> None:
     Each log gets a panel of measured and simulated F_l with the command, and a residual
     panel beneath; fit logs and validation logs are told apart in the titles.
     """
-    from ..identify import UNITS
-
     unit = UNITS[result.units]["force"]
     logs = result.logs
     n = len(logs)

@@ -34,6 +34,7 @@ import numpy as np
 
 from ._types import TWO_PI, Array
 from .errors import UserError
+from .io import parse_float_column, read_csv_table
 
 SCENARIO_KINDS = ("step", "ramp", "sine", "chirp", "recorded", "load-motion")
 """Names accepted by `make_scenario` and `sea-opt simulate --scenario`."""
@@ -314,8 +315,6 @@ def read_trajectory_csv(path: str | os.PathLike, settle_s: float = 0.0) -> Recor
     Errors (UserError) name the file, and the row or column: missing columns, cells that are
     not numbers, fewer than two rows, a time column that is not strictly increasing.
     """
-    from .io import parse_float_column, read_csv_table
-
     p = Path(path)
     header, rows = read_csv_table(p)
     t, _ = parse_float_column(p, header, rows, "t", allow_bad=False)

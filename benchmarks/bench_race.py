@@ -430,7 +430,7 @@ def race(path: Path, factor: int, pop: int, seed: int, nsga_cap: int | None,
         "normalization": {"ideal": ideal.tolist(), "nadir": nadir.tolist(),
                           "reference_point": pareto.REFERENCE,
                           "objectives_min_form": list(s.objectives),
-                          "hypervolume": "exact" if len(s.objectives) <= 4 else "Monte-Carlo",
+                          "hypervolume": "exact",
                           "note": "ideal and nadir of the reference front; maximized "
                                   "objectives negated"},
         "reference": {**meta, "hypervolume": hv_ref},

@@ -9,8 +9,9 @@ the points each insertion removes; `sea_opt.pareto.hypervolume` re-sorts every s
 log n), too slow for the 10⁴-point archives of an evolutionary run). Four objectives: exact,
 by slicing along the coordinate with the fewest distinct values (in a design study, the
 actuator mass, fixed by the (motor, transmission) pair: a few hundred levels) and summing the
-3-objective volumes of the slabs. Other k: `sea_opt.pareto.hypervolume` (exact for 2, seeded
-Monte-Carlo above 4).
+3-objective volumes of the slabs. These two are independent exact algorithms, kept as oracles
+of the one hypervolume dispatch (`sea_opt.pareto.hypervolume`, moocore), which every study
+figure goes through.
 
 IGD+ (Ishibuchi et al. 2015, "Modified distance calculation in generational distance and
 inverted generational distance"): the mean over reference points r of the smallest
@@ -91,7 +92,7 @@ def hypervolume_4d(P: np.ndarray, ref: float = pareto.REFERENCE,
     its own adds nothing to any later slice either, so each slice's sweep carries forward
     only the points the previous sweep kept: the cost is L sweeps over the 3-objective front
     of the levels so far plus the new level, not over all points below. A ValueError when L
-    exceeds `max_levels` (use the Monte-Carlo `sea_opt.pareto.hypervolume` then).
+    exceeds `max_levels` (`sea_opt.pareto.hypervolume` has no such limit).
     """
     P = np.asarray(P, dtype=np.float64)
     if P.ndim != 2 or P.shape[1] != 4:
@@ -119,24 +120,13 @@ def hypervolume_4d(P: np.ndarray, ref: float = pareto.REFERENCE,
     return float(volume)
 
 
-def normalized_hypervolume(F: np.ndarray, ideal: np.ndarray, nadir: np.ndarray,
-                           seed: int = 0) -> float:
-    """Hypervolume of the points F (n × k, minimization) normalized by (ideal, nadir),
-    reference point 1.1 per coordinate. 0 for an empty set. Exact for 3 objectives, and for
-    4 while `hypervolume_4d` allows it; else the seeded Monte-Carlo estimate."""
+def normalized_hypervolume(F: np.ndarray, ideal: np.ndarray, nadir: np.ndarray) -> float:
+    """Exact hypervolume of the points F (n × k, minimization) normalized by (ideal, nadir),
+    reference point 1.1 per coordinate (`sea_opt.pareto.hypervolume`). 0 for an empty set."""
     F = np.asarray(F, dtype=np.float64)
     if F.shape[0] == 0:
         return 0.0
-    Z = pareto.normalize(F, ideal, nadir)
-    if Z.shape[1] == 3:
-        return hypervolume_3d(Z)
-    if Z.shape[1] == 4:
-        try:
-            return hypervolume_4d(Z)
-        except ValueError:  # too many distinct levels for the exact slicing: Monte-Carlo
-            pass
-    hv, _ = pareto.hypervolume(Z, seed=seed)
-    return hv
+    return pareto.hypervolume(pareto.normalize(F, ideal, nadir))
 
 
 def igd_plus(F: np.ndarray, reference: np.ndarray, ideal: np.ndarray, nadir: np.ndarray,

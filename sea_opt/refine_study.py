@@ -72,15 +72,15 @@ class StudyRefinement:
     def front_f(self) -> np.ndarray:
         return np.concatenate([self.grid_f, self.f])
 
-    def summary_for(self, ideal, nadir, seed: int = 0) -> dict:
+    def summary_for(self, ideal, nadir) -> dict:
         """The summary plus the hypervolumes of the sweep's front and of the merged front,
         both normalized by (ideal, nadir) (the sweep's grid front's, recorded as
         normalization_sweep_front), reference point 1.1, computed the same way
-        (sea_opt.quality: exact for 3 and 4 objectives)."""
+        (sea_opt.pareto.hypervolume: exact)."""
         out = dict(self.summary)
         if ideal is not None and self.front_f.shape[0]:
-            grid = quality.normalized_hypervolume(self.sweep_front_f, ideal, nadir, seed)
-            merged = quality.normalized_hypervolume(self.front_f, ideal, nadir, seed)
+            grid = quality.normalized_hypervolume(self.sweep_front_f, ideal, nadir)
+            merged = quality.normalized_hypervolume(self.front_f, ideal, nadir)
             out["hypervolume_sweep_front"] = grid
             out["hypervolume_merged_front"] = merged
             out["normalization_sweep_front"] = {"ideal": [float(x) for x in ideal],

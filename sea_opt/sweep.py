@@ -764,15 +764,9 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         else None
     ideal = front_f.min(axis=0) if front_f.size else None
     nadir = front_f.max(axis=0) if front_f.size else None
-    hv, hv_err = (0.0, 0.0)
-    hv_method = "exact" if len(s.objectives) <= 3 else "Monte-Carlo (seeded)"
-    if front_f.shape[0]:
-        if refined is None:
-            hv, hv_err = pareto.hypervolume(pareto.normalize(front_f, ideal, nadir),
-                                            seed=s.config["study"]["seed"])
-        else:
-            hv, hv_err, hv_method = _merged_hypervolume(
-                pareto.normalize(front_f, ideal, nadir), s.config["study"]["seed"])
+    # One exact dispatch for the grid front and the merged (refined) front alike.
+    hv = quality.normalized_hypervolume(front_f, ideal, nadir) if front_f.shape[0] else 0.0
+    hv_err, hv_method = 0.0, "exact"
     # The refinement block's two hypervolumes keep the sweep front's normalization.
     grid_ideal = res.front_f.min(axis=0) if res.front_f.size else None
     grid_nadir = res.front_f.max(axis=0) if res.front_f.size else None
@@ -856,7 +850,7 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             "chosen": _chosen_entries(s, chosen, header, vr, refined),
             "ks_intervals": _interval_summary(intervals),
             "plots": plots,
-            "refinement": refined.summary_for(grid_ideal, grid_nadir, s.config["study"]["seed"])
+            "refinement": refined.summary_for(grid_ideal, grid_nadir)
             if refined is not None else "not run: set [refine] enabled = true",
             "time_domain": verify_summary if verify_summary is not None else
             "not run: add a [verify] section to roll out the closed-form-feasible designs",
@@ -969,20 +963,6 @@ def _shown_designs(s: Setup, vr, chosen: ChosenDesigns, refined) -> list[_Shown]
                          _failing(rv.constraint_names, rv.margins[r]))
         out.append(_Shown(lab, i, int(chosen.combo[q]), chosen.values[q], key, check))
     return out
-
-
-def _merged_hypervolume(Z: np.ndarray, seed: int) -> tuple[float, float, str]:
-    """(hypervolume, standard error, method) of a normalized merged front, which can hold
-    10^4-10^5 rows: exact for up to 3 objectives (pareto.hypervolume, O(n log n)) and for 4
-    while sea_opt.quality.hypervolume_4d's exact slicing allows it; else pareto.hypervolume's
-    seeded Monte-Carlo estimate."""
-    if Z.shape[1] == 4:
-        try:
-            return quality.hypervolume_4d(Z), 0.0, "exact"
-        except ValueError:
-            pass
-    hv, err = pareto.hypervolume(Z, seed=seed)
-    return hv, err, "exact" if Z.shape[1] <= 3 else "Monte-Carlo (seeded)"
 
 
 def _rss() -> float:

@@ -73,7 +73,7 @@ COMMON = {
         "actuator": Key((str,), "linear", lambda x: x in ("linear", "rotary"),
                         "'linear' or 'rotary'", "ballscrew (linear) or gearbox (rotary)"),
         "seed": Key((int,), 0, lambda x: x >= 0, "a whole number >= 0",
-                    "seed of the 4-objective Monte-Carlo hypervolume"),
+                    "default seed of the time-domain sensor noise ([verify] seed)"),
     },
     "parts": {
         "motors": Key((str, list), "all", _names, "'all' or a list of motor names",

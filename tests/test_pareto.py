@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
-from pymoo.indicators.hv import HV
 from pymoo.util.nds.non_dominated_sorting import NonDominatedSorting
 
+from sea_opt import quality
 from sea_opt.pareto import hypervolume, non_dominated, normalize
 
 
@@ -45,30 +45,35 @@ def test_rejects_non_finite():
         non_dominated(np.array([[0.0, np.nan]]))
 
 
-@pytest.mark.parametrize("k", [2, 3])
-def test_hypervolume_exact_matches_pymoo(rng, k):
-    F = rng.random((400, k))
-    P = F[non_dominated(F)]
-    ours, err = hypervolume(P, 1.1)
-    theirs = HV(ref_point=np.full(k, 1.1))(P)
-    assert err == 0.0
-    # Both are exact; the tolerance only absorbs summation order.
-    assert ours == pytest.approx(theirs, rel=1e-12)
+def _area_2d(P: np.ndarray, ref: float) -> float:
+    """Independent 2-D oracle: sorted by f0, each point adds the strip below the best f1
+    of the points before it."""
+    P = P[np.all(P < ref, axis=1)]
+    P = P[np.lexsort((P[:, 1], P[:, 0]))]
+    best = np.concatenate([[ref], np.minimum.accumulate(P[:, 1])[:-1]])
+    return float(np.sum((ref - P[:, 0]) * np.maximum(best - P[:, 1], 0.0)))
 
 
-def test_hypervolume_monte_carlo_4d_within_error(rng):
-    F = rng.random((200, 4))
+@pytest.mark.parametrize("k", [2, 3, 4])
+def test_hypervolume_is_exact_in_every_dimension(rng, k):
+    # The one dispatch (moocore) against this package's own independent exact sweeps:
+    # 2-D strips, 3-D staircase (quality.hypervolume_3d), 4-D slicing (quality.hypervolume_4d).
+    # Both exact: the tolerance only absorbs summation order.
+    F = rng.random((400 if k < 4 else 150, k))
+    F[:, 0] = np.round(F[:, 0] * 20) / 20  # few levels, as the pair-fixed actuator mass
     P = F[non_dominated(F)]
-    est, err = hypervolume(P, 1.1, seed=3, samples=200_000)
-    exact = HV(ref_point=np.full(4, 1.1))(P)
-    # Monte-Carlo: within 5 standard errors (fails with probability < 1e-6 if unbiased).
-    assert abs(est - exact) < 5 * err
-    assert hypervolume(P, 1.1, seed=3, samples=200_000) == (est, err)  # seeded: reproducible
+    oracle = {2: lambda: _area_2d(P, 1.1), 3: lambda: quality.hypervolume_3d(P),
+              4: lambda: quality.hypervolume_4d(P)}[k]()
+    assert hypervolume(P, 1.1) == pytest.approx(oracle, rel=1e-12)
 
 
 def test_hypervolume_single_point_closed_form():
-    # One point at (0.1, 0.2, 0.3): the box to (1.1, 1.1, 1.1) has volume 1.0*0.9*0.8.
-    assert hypervolume(np.array([[0.1, 0.2, 0.3]]))[0] == pytest.approx(0.72, rel=1e-14)
+    # One point at (0.1, 0.2, 0.3): the box to (1.1, 1.1, 1.1) has volume 1.0*0.9*0.8;
+    # in 4-D with a fourth coordinate 0.6 the box is 1.0*0.9*0.8*0.5.
+    assert hypervolume(np.array([[0.1, 0.2, 0.3]])) == pytest.approx(0.72, rel=1e-14)
+    assert hypervolume(np.array([[0.1, 0.2, 0.3, 0.6]])) == pytest.approx(0.36, rel=1e-14)
+    assert hypervolume(np.empty((0, 4))) == 0.0
+    assert hypervolume(np.array([[1.2, 0.0]])) == 0.0  # beyond the reference: nothing
 
 
 def test_normalize_maps_ideal_and_nadir():
@@ -86,7 +91,5 @@ def test_hypervolume_3d_large_or_tied_front_matches_pymoo(rng, kind):
         P /= np.linalg.norm(P, axis=1)[:, None]
     else:
         P = rng.integers(0, 5, size=(600, 3)) / 5.0
-    ours, err = hypervolume(P, 1.1)
-    theirs = HV(ref_point=np.full(3, 1.1))(P)
-    assert err == 0.0
-    assert ours == pytest.approx(theirs, rel=1e-12)  # both exact; summation order only
+    ours = hypervolume(P, 1.1)
+    assert ours == pytest.approx(quality.hypervolume_3d(P), rel=1e-12)  # both exact

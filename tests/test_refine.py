@@ -219,7 +219,7 @@ def test_hypervolume_3d_matches_pymoo(rng):
         inside = P[np.all(P < 1.1, axis=1)]
         want = float(HV(ref_point=np.full(3, 1.1))(inside)) if inside.shape[0] else 0.0
         assert quality.hypervolume_3d(P) == pytest.approx(want, rel=1e-12, abs=1e-15)
-        assert quality.hypervolume_3d(P) == pytest.approx(pareto.hypervolume(P)[0], rel=1e-12,
+        assert quality.hypervolume_3d(P) == pytest.approx(pareto.hypervolume(P), rel=1e-12,
                                                           abs=1e-15)
 
 

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from sea_opt import model, pareto, refine, sweep, verify
+from sea_opt import model, pareto, refine, refine_study, sweep, verify
 from sea_opt._types import TWO_PI
 from sea_opt.cli import main
 from sea_opt.hardware import Plant
@@ -172,7 +172,7 @@ def test_verify_designs_matches_the_grid_path(tmp_path):
     roll, radius, cols, _ = verify.run_rollouts(s, s.verify, index)
     G, met = verify.margins_and_metrics(s.verify, roll, radius, cols)
     combo, values = refine.grid_values(s.space, index)
-    vr = refine.verify_designs(s, s.verify, combo, values)
+    vr = refine_study.verify_designs(s, s.verify, combo, values)
     for k in ("step_overshoot", "step_settling_time_s", "static_error", "sampled_radius"):
         np.testing.assert_allclose(vr.metrics[k], met[k], rtol=1e-6)
     np.testing.assert_array_equal(vr.passed, np.all(G <= 0, axis=1))
@@ -298,7 +298,7 @@ def test_refined_chosen_trajectory_is_the_one_judged(tmp_path):
     res = sweep.run_sweep(s, collect_feasible=s.verify.max_candidates)
     vr = verify.verify(s, s.verify, res.feasible_index, res.front_index)
     front_index, front_f = verify.verified_front(s, vr)
-    rr = refine.for_study(s, front_index, front_f, vr)
+    rr = refine_study.for_study(s, front_index, front_f, vr)
     assert rr.verified.noise_keys.size == rr.combo.size
     assert np.all(rr.verified.noise_keys >= s.space.size)  # keys no grid design uses
     chosen = sweep.chosen_designs(s, rr.front_f, rr.grid_index, rr.combo, rr.values)

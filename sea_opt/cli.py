@@ -14,7 +14,7 @@ from collections.abc import Sequence
 
 from .errors import UserError
 
-COMMANDS = ("evaluate", "run", "catalog", "fit", "simulate")
+COMMANDS = ("evaluate", "run", "catalog", "fit", "simulate", "design")
 """Subcommand modules under sea_opt.commands, in the order `--help` lists them."""
 
 

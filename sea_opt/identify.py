@@ -48,6 +48,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from .design import Design, design_toml
 from .errors import UserError
 from .logs import StepLog
 
@@ -1016,36 +1017,34 @@ def fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog] = (),
                      diagnostics=diagnostics, elapsed_s=time.perf_counter() - t_start)
 
 
+def fitted_design(result: FitResult, source: str = "") -> Design:
+    """The fitted plant as a sea_opt.design.Design (no gains): identifiable parameters as
+    values, the others absent with the bound the logs give (Design.bounds); the fitted delay
+    [s] and command gain [-] when identifiable; k_s as given or fitted."""
+    par = result.parameters
+
+    def value(name: str):
+        return par[name].value if par[name].identifiable else None
+
+    bounds = {f: (par[f].lower_bound, par[f].upper_bound) for f in ("m_m", "b_m", "F_sat",
+                                                                     "V_sat")
+              if not par[f].identifiable
+              and (par[f].lower_bound is not None or par[f].upper_bound is not None)}
+    return Design(m_m=value("m_m"), b_m=value("b_m"), k_s=result.k_s, F_sat=value("F_sat"),
+                  V_sat=value("V_sat"), K_p=None, K_d=None, rotary=result.units == "rotary",
+                  coulomb=value("F_c"), delay_s=value("delay_s"),
+                  command_gain=value("command_gain"), bounds=bounds, source=source)
+
+
 def plant_toml(result: FitResult, source: str = "") -> str:
-    """The fitted plant as TOML: [plant] m_m_kg, b_m_N_s_per_m, k_s_N_per_m, F_sat_N,
-    V_sat_m_per_s (rotary: the same keys in rotary units, with units = "rotary") and
-    [friction] coulomb_N. A parameter the logs do not determine is left out; a comment line
-    gives the bound the logs do give."""
-    keys = {"m_m": "m_m_kg", "b_m": "b_m_N_s_per_m", "F_sat": "F_sat_N",
-            "V_sat": "V_sat_m_per_s"}
-    lines = ["# fitted plant, written by sea-opt fit" + (f" from {source}" if source else "")]
-    if result.units == "rotary":
-        lines.append("# rotary actuator: kg means kg m^2, N means N m, m means rad "
-                     "(e.g. m_m_kg is J [kg m^2], k_s_N_per_m is N m/rad)")
-    lines.append("[plant]")
-    if result.units == "rotary":
-        lines.append('units = "rotary"')
-
-    def emit(name: str, key: str) -> None:
-        p = result.parameters[name]
-        if p.identifiable:
-            lines.append(f"{key} = {p.value!r}")
-        else:
-            bound = (f">= {p.lower_bound!r}" if p.lower_bound is not None else
-                     f"<= {p.upper_bound!r}" if p.upper_bound is not None else "unknown")
-            lines.append(f"# {key} not identifiable from these logs: {bound}")
-
-    emit("m_m", keys["m_m"])
-    emit("b_m", keys["b_m"])
-    lines.append(f"k_s_N_per_m = {result.k_s!r}")
-    emit("F_sat", keys["F_sat"])
-    emit("V_sat", keys["V_sat"])
-    lines.append("")
-    lines.append("[friction]")
-    emit("F_c", "coulomb_N")
-    return "\n".join(lines) + "\n"
+    """The fitted plant as a design file (docs/design-file.md; `sea-opt simulate --design`
+    and a study's `[parts] plant` read it). A parameter the logs do not determine is left
+    out of [plant] and its bound written to [bounds]."""
+    d = fitted_design(result, source="fit of " + source if source else "fit")
+    notes = [f"{n} not identifiable from these logs" for n in
+             ("m_m", "b_m", "F_sat", "V_sat", "F_c", "delay_s", "command_gain")
+             if not result.parameters[n].identifiable]
+    return design_toml(d, comment="\n".join(["sea-opt design file",
+                                             "fitted plant, written by sea-opt fit"
+                                             + (f" from {source}" if source else ""),
+                                             *notes]))

@@ -91,7 +91,9 @@ def test_rotary_units_label_everything(tmp_path, capsys):
     assert report["parameters"]["m_m"]["unit"] == "kg m^2"
     assert report["parameters"]["b_m"]["unit"] == "N m s/rad"
     assert report["k_s"]["unit"] == "N m/rad"
-    assert tomllib.loads(plant.read_text())["plant"]["units"] == "rotary"
+    design = tomllib.loads(plant.read_text())
+    assert design["design"]["units"] == "rotary"
+    assert design["plant"]["k_s_N_m_per_rad"] == 20000.0 and "m_m_kg_m2" in design["plant"]
 
 
 def _bad(argv, capsys, tmp_path, *needles):

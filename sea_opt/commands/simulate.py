@@ -6,10 +6,9 @@ import argparse
 import math
 import sys
 import textwrap
-import tomllib
 from pathlib import Path
 
-from ..errors import ConfigError, UserError
+from ..errors import UserError
 from . import (
     enable_x64,
     finite_float,
@@ -42,10 +41,17 @@ DESCRIPTION = textwrap.dedent("""\
     the plant's nonlinearities (eq 12 saturation, Coulomb/stiction friction, sensor noise and
     quantization, optional spring hard stop); write the trajectory and a plot.
 
-    Design: --design design.toml and/or flags (flags override the file):
+    Design: --design DESIGN.toml (docs/design-file.md: the file `sea-opt design export` and
+    `sea-opt fit --plant-out` write), or --design results/<study>/pareto.csv --row N, and/or
+    flags (flags override the file; linear designs only):
       [plant]    m_m_kg, b_m_N_s_per_m, k_s_N_per_m, F_sat_N, V_sat_m_per_s   (required)
-      [friction] coulomb_N, stiction_N                                        (optional)
+                 rotary: m_m_kg_m2, b_m_N_m_s_per_rad, k_s_N_m_per_rad, F_sat_N_m,
+                 V_sat_rad_per_s
+      [friction] coulomb_N, stiction_N (rotary: coulomb_N_m, stiction_N_m)    (optional)
       [gains]    K_p [-], K_d_s [s]      (or --omega-c-hz with --zeta-c, eqs 19-20)
+      [controller] sample_rate_hz, delay_samples, derivative_cutoff_hz       (optional)
+    A rotary design is simulated in rotary units throughout: forces are torques [N m],
+    positions angles [rad] (the CSV columns and the --amplitude-N of a scenario included).
 
     Scenarios (--scenario): step, ramp, sine, chirp (fixed load, force command), recorded
     (--trajectory CSV with columns t [s], F_d [N]), load-motion (free end, zero force command,
@@ -72,7 +78,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("simulate", help=HELP, description=DESCRIPTION, epilog=EPILOG,
                        formatter_class=argparse.RawDescriptionHelpFormatter)
     g = p.add_argument_group("design (lumped plant, SI units)")
-    g.add_argument("--design", metavar="DESIGN.toml", help="design file (see above)")
+    g.add_argument("--design", metavar="DESIGN.toml|pareto.csv",
+                   help="design file (docs/design-file.md), or a pareto.csv with --row")
+    g.add_argument("--row", type=positive_int,
+                   help="with a CSV --design: the data row (1 = first design)")
     g.add_argument("--m-m-kg", type=positive_float, help="dynamic mass m_m [kg]")
     g.add_argument("--b-m-N-s-per-m", type=non_negative_float, help="viscous friction b_m [N s/m]")
     g.add_argument("--k-s-N-per-m", type=positive_float, help="spring stiffness k_s [N/m]")
@@ -88,14 +97,15 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="stiction (breakaway) F_s [N], >= F_c (default F_c)")
 
     g = p.add_argument_group("controller and sensor")
-    g.add_argument("--sample-rate-hz", type=positive_float, default=1000.0,
-                   help="control rate f_s [Hz] (default 1000)")
+    g.add_argument("--sample-rate-hz", type=positive_float, default=None,
+                   help="control rate f_s [Hz] (default: the design's, else 1000)")
     g.add_argument("--substeps", type=positive_int, default=10,
                    help="plant sub-steps per control period (default 10)")
-    g.add_argument("--derivative-cutoff-hz", type=positive_float, default=math.inf,
-                   help="first-order derivative filter cutoff [Hz] (default: no filter)")
-    g.add_argument("--delay-samples", type=non_negative_int, default=0,
-                   help="transport delay [control samples] (default 0)")
+    g.add_argument("--derivative-cutoff-hz", type=positive_float, default=None,
+                   help="first-order derivative filter cutoff [Hz] (default: the design's, "
+                        "else no filter)")
+    g.add_argument("--delay-samples", type=non_negative_int, default=None,
+                   help="transport delay [control samples] (default: the design's, else 0)")
     g.add_argument("--noise-std-N", type=non_negative_float, default=0.0,
                    help="force sensor noise standard deviation [N] (default 0)")
     g.add_argument("--quantization-N", type=non_negative_float, default=0.0,
@@ -137,36 +147,27 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def read_design(path: str | Path) -> dict[str, float]:
-    """Values from a design TOML (tables and keys of DESIGN_KEYS), by internal name.
+def read_design(path: str | Path, row: int | None = None) -> tuple[dict, dict[str, str], object]:
+    """Values (by internal name), where each came from, and the sea_opt.design.Design of a
+    design file (TOML, docs/design-file.md) or of row `row` of a pareto.csv-like CSV."""
+    from ..design import design_from_csv_row, read_design_file
 
-    Unknown tables or keys, non-numbers and out-of-domain values are ConfigErrors naming them.
-    """
     p = Path(path)
-    try:
-        data = tomllib.loads(p.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise UserError(f"{p}: no such design file") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise UserError(f"{p}: cannot read design file ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: not valid TOML ({exc})") from None
-    out: dict[str, float] = {}
-    for table, body in data.items():
-        if table not in DESIGN_KEYS:
-            raise ConfigError(f"{p}: unknown table [{table}]; expected "
-                              f"{', '.join('[' + t + ']' for t in DESIGN_KEYS)}")
-        if not isinstance(body, dict):
-            raise ConfigError(f"{p}: {table} must be a table [{table}]")
-        for key, value in body.items():
-            if key not in DESIGN_KEYS[table]:
-                raise ConfigError(f"{p}: unknown key {table}.{key}; [{table}] takes "
-                                  f"{', '.join(DESIGN_KEYS[table])}")
-            if isinstance(value, bool) or not isinstance(value, int | float) \
-                    or not math.isfinite(value):
-                raise ConfigError(f"{p}: {table}.{key} must be a finite number, got {value!r}")
-            out[DESIGN_KEYS[table][key]] = float(value)
-    return out
+    if p.suffix.lower() == ".csv":
+        if row is None:
+            raise UserError(f"--design {p}: a CSV design needs --row N (1 = first data row)")
+        d = design_from_csv_row(p, row)
+        where = {k: f"{p}: row {row}" for k in ("m_m", "b_m", "k_s", "F_sat", "V_sat", "K_p",
+                                                 "K_d")}
+    else:
+        if row is not None:
+            raise UserError(f"--row {row}: only with a CSV --design (pareto.csv)")
+        d, where = read_design_file(p)
+    values = {k: getattr(d, k) for k in ("m_m", "b_m", "k_s", "F_sat", "V_sat", "K_p", "K_d",
+                                         "coulomb", "stiction") if getattr(d, k) is not None}
+    if "coulomb" not in where:
+        values.pop("coulomb", None)
+    return values, where, d
 
 
 _FLAG = {"m_m": "--m-m-kg", "b_m": "--b-m-N-s-per-m", "k_s": "--k-s-N-per-m",
@@ -175,20 +176,27 @@ _FLAG = {"m_m": "--m-m-kg", "b_m": "--b-m-N-s-per-m", "k_s": "--k-s-N-per-m",
 _KEY = {v: f"{t}.{k}" for t, keys in DESIGN_KEYS.items() for k, v in keys.items()}
 
 
-def _design(args: argparse.Namespace) -> dict[str, float]:
-    values = read_design(args.design) if args.design else {}
-    where = {k: f"{args.design}: {_KEY[k]}" for k in values}
+def _design(args: argparse.Namespace) -> dict:
+    values, where, design = read_design(args.design, args.row) if args.design \
+        else ({}, {}, None)
+    rotary = design is not None and design.rotary
     for name, attr in (("m_m", "m_m_kg"), ("b_m", "b_m_N_s_per_m"), ("k_s", "k_s_N_per_m"),
                        ("F_sat", "F_sat_N"), ("V_sat", "V_sat_m_per_s"), ("K_p", "K_p"),
                        ("K_d", "K_d_s"), ("coulomb", "coulomb_N"), ("stiction", "stiction_N")):
         v = getattr(args, attr)
         if v is not None:
+            if rotary:
+                raise UserError(f"{_FLAG[name]} is in linear units and --design {args.design} "
+                                f"is a rotary design: change the design file instead")
             values[name] = v
             where[name] = _FLAG[name]
     missing = [n for n in ("m_m", "b_m", "k_s", "F_sat", "V_sat") if n not in values]
     if missing:
+        known = design.bounds if design is not None else {}
         raise UserError("missing plant value(s): " + ", ".join(
-            f"{_FLAG[n]} (or {_KEY[n]} in --design)" for n in missing))
+            f"{_FLAG[n]} (or {_KEY[n]} in --design)"
+            + (f" [the data bound it: {_bound_text(known[n])}]" if n in known else "")
+            for n in missing))
     for n in ("m_m", "k_s", "F_sat", "V_sat"):
         if not values[n] > 0:
             raise UserError(f"{where[n]} must be positive, got {values[n]!r}")
@@ -222,7 +230,39 @@ def _design(args: argparse.Namespace) -> dict[str, float]:
                         f"{where.get('coulomb', '--coulomb-N')} ({coulomb}): breakaway is at "
                         f"least the kinetic friction")
     values["coulomb"], values["stiction"] = coulomb, stiction
+    values["rotary"] = rotary
+    values["design"] = design
     return values
+
+
+def _bound_text(bound: tuple) -> str:
+    lo, hi = bound
+    return " and ".join(x for x in (f">= {lo!r}" if lo is not None else "",
+                                    f"<= {hi!r}" if hi is not None else "") if x)
+
+
+def _controller_settings(args: argparse.Namespace, design) -> tuple[dict, list[str]]:
+    """Sample rate, delay and derivative cutoff: the flag, else the design file's
+    [controller] (a fitted delay_s rounds to whole control periods), else the default;
+    and notes on what the rollout does not model."""
+    out = {"sample_rate_hz": 1000.0, "delay_samples": 0, "derivative_cutoff_hz": math.inf}
+    notes = []
+    for key in out:
+        if design is not None and getattr(design, key) is not None:
+            out[key] = getattr(design, key)
+        if getattr(args, key) is not None:
+            out[key] = getattr(args, key)
+    if design is not None and design.delay_s is not None and args.delay_samples is None \
+            and design.delay_samples is None:
+        periods = design.delay_s * out["sample_rate_hz"]
+        out["delay_samples"] = int(round(periods))
+        if abs(periods - round(periods)) > 1e-9:
+            notes.append(f"fitted delay {design.delay_s!r} s = {periods:.3g} control periods, "
+                         f"rounded to {out['delay_samples']}")
+    if design is not None and design.command_gain is not None and design.command_gain != 1.0:
+        notes.append(f"command_gain {design.command_gain!r} of the design is not modelled by "
+                     "the rollout (the motor delivers the command)")
+    return out, notes
 
 
 def _scenario(args: argparse.Namespace):
@@ -294,12 +334,13 @@ def run(args: argparse.Namespace) -> int:
                 raise UserError(f"{flag} {path}: output folder {parent} does not exist")
     values = _design(args)
     scenario = _scenario(args)
+    ctrl, notes = _controller_settings(args, values["design"])
     try:
-        controller = ro.Controller(sample_rate_hz=args.sample_rate_hz, substeps=args.substeps,
-                                   derivative_cutoff_hz=args.derivative_cutoff_hz,
-                                   delay_samples=args.delay_samples)
+        controller = ro.Controller(substeps=args.substeps, **ctrl)
     except ValueError as exc:
         raise UserError(str(exc)) from None
+    for note in notes:
+        print(f"note: {note}", file=sys.stderr)
     steps = controller.steps(scenario.horizon_s)
     if steps > 5_000_000:
         raise UserError(f"--duration-s × --sample-rate-hz gives {steps} samples; at most "
@@ -329,11 +370,12 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         from ..plots.rollout import plot_trajectory
 
-        title = (f"{args.scenario}: m_m={values['m_m']:g} kg, k_s={values['k_s']:g} N/m, "
-                 f"K_p={values['K_p']:.3g}, K_d={values['K_d']:.3g} s, f_s={args.sample_rate_hz:g} "
-                 f"Hz, status {ro.describe_status(status)}")
+        mass, stiff = ("kg·m²", "N·m/rad") if values["rotary"] else ("kg", "N/m")
+        title = (f"{args.scenario}: m_m={values['m_m']:g} {mass}, k_s={values['k_s']:g} {stiff}, "
+                 f"K_p={values['K_p']:.3g}, K_d={values['K_d']:.3g} s, "
+                 f"f_s={controller.sample_rate_hz:g} Hz, status {ro.describe_status(status)}")
         with atomic_file(args.plot) as tmp_png:
-            plot_trajectory(cols, tmp_png, title=title)
+            plot_trajectory(cols, tmp_png, title=title, rotary=values["rotary"])
             write_csv(args.out, header, text_cols)
     else:
         write_csv(args.out, header, text_cols)
@@ -343,6 +385,9 @@ def run(args: argparse.Namespace) -> int:
              ("rise_time_s", "overshoot", "settling_time_s", "rms_error_N", "max_error_N",
               "amplitude_N", "phase_rad", "peak_motor_force_N", "peak_motor_speed_m_per_s",
               "time_saturated_s", "final_force_N")}
+        if values["rotary"]:  # rotary units throughout: torques [N m], angles [rad]
+            m = {k.replace("_N", "_N_m").replace("_m_per_s", "_rad_per_s"): v
+                 for k, v in m.items()}
         shown = ", ".join(f"{k}={v:.6g}" for k, v in m.items() if not math.isnan(v))
         hit = bool(np.asarray(metrics.spring_limit_hit)[0])
         print(f"simulated {steps} samples; status {ro.describe_status(status)}; {shown}; "

@@ -14,18 +14,22 @@ import numpy as np  # noqa: E402
 
 
 def plot_trajectory(traj: Mapping[str, np.ndarray], path: str | os.PathLike, *,
-                    title: str = "", fmt: str = "png") -> None:
+                    title: str = "", fmt: str = "png", rotary: bool = False) -> None:
     """Three panels over t [s]: forces, motor command vs delivered force, motor/load motion.
 
     `traj` holds the trajectory CSV columns (t, F_d, F_m_cmd, F_m, F_l, F_l_meas, x_m, v_m, x_l).
+    rotary: the columns are torques [N·m], angles [rad] and speeds [rad/s], labelled so.
     """
+    force, unit, pos_scale, pos_unit, speed = (
+        ("torque [N·m]", "N·m", 1.0, "rad", "rad/s") if rotary
+        else ("force [N]", "N", 1e3, "mm", "m/s"))
     t = np.asarray(traj["t"])
     fig, axes = plt.subplots(3, 1, figsize=(9, 8.5), sharex=True, constrained_layout=True)
     ax = axes[0]
     ax.plot(t, traj["F_l_meas"], color="0.7", lw=0.8, label="F_l measured (sensor)")
     ax.plot(t, traj["F_d"], color="k", lw=1.2, ls="--", label="F_d desired")
     ax.plot(t, traj["F_l"], color="C0", lw=1.4, label="F_l spring force")
-    ax.set_ylabel("force [N]")
+    ax.set_ylabel(force)
     ax.set_title(title or "rollout")
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
@@ -33,27 +37,27 @@ def plot_trajectory(traj: Mapping[str, np.ndarray], path: str | os.PathLike, *,
     ax = axes[1]
     ax.plot(t, traj["F_m_cmd"], color="C1", lw=0.9, label="F_m,cmd controller output")
     ax.plot(t, traj["F_m"], color="C3", lw=1.2, label="F_m delivered (after eq 12 limit)")
-    ax.set_ylabel("motor force [N]")
+    ax.set_ylabel(f"motor {force}")
     # A derivative kick can be orders of magnitude above what the motor delivers: scale the
     # panel to the delivered force and say so when the command leaves the view.
     span = 1.25 * max(float(np.max(np.abs(traj["F_m"]))), float(np.max(np.abs(traj["F_d"]))),
                       1e-12)
     if float(np.max(np.abs(traj["F_m_cmd"]))) > span:
         ax.set_ylim(-span, span)
-        ax.text(0.01, 0.03, f"command peaks at {np.max(np.abs(traj['F_m_cmd'])):.3g} N "
+        ax.text(0.01, 0.03, f"command peaks at {np.max(np.abs(traj['F_m_cmd'])):.3g} {unit} "
                 "(off scale)", transform=ax.transAxes, fontsize=8, color="C1")
     ax.legend(loc="best", fontsize=8)
     ax.grid(alpha=0.3)
 
     ax = axes[2]
-    ax.plot(t, np.asarray(traj["x_m"]) * 1e3, color="C2", lw=1.2, label="x_m motor")
-    ax.plot(t, np.asarray(traj["x_l"]) * 1e3, color="k", lw=1.0, ls=":", label="x_l load")
-    ax.set_ylabel("position [mm]")
+    ax.plot(t, np.asarray(traj["x_m"]) * pos_scale, color="C2", lw=1.2, label="x_m motor")
+    ax.plot(t, np.asarray(traj["x_l"]) * pos_scale, color="k", lw=1.0, ls=":", label="x_l load")
+    ax.set_ylabel(f"{'angle' if rotary else 'position'} [{pos_unit}]")
     ax.set_xlabel("time t [s]")
     ax.grid(alpha=0.3)
     ax2 = ax.twinx()
     ax2.plot(t, traj["v_m"], color="C4", lw=0.8, alpha=0.7, label="v_m motor speed")
-    ax2.set_ylabel("speed v_m [m/s]", color="C4")
+    ax2.set_ylabel(f"speed v_m [{speed}]", color="C4")
     lines = ax.get_legend_handles_labels()
     lines2 = ax2.get_legend_handles_labels()
     ax.legend(lines[0] + lines2[0], lines[1] + lines2[1], loc="best", fontsize=8)

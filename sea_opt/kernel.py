@@ -28,7 +28,7 @@ import numpy as np
 
 from . import constraints, model, space
 from ._types import TWO_PI, Array
-from .hardware import Plant
+from .hardware import SPRING_EFFECTIVE_MASS_FRACTION, Plant
 from .objectives import OBJECTIVES
 from .objectives import signs as objective_signs
 from .sampled import Controller, sampled_spectral_radius_one
@@ -101,6 +101,27 @@ class DesignProblem:
         pairs = {f: jnp.asarray(v, dtype=dtype) for f, v in ds.combo_arrays.items()}
         return cls(pairs=pairs, req=req, lim=lim, sensor_resolution=sensor_resolution,
                    gain_mode=ds.gain_mode, objectives=tuple(objectives), controller=controller)
+
+
+def problem_from_parts(parts, req: model.Requirements, lim: constraints.Limits,
+                       sensor_resolution: float = 0.0, gain_mode: str = "targets",
+                       objectives: tuple[str, ...] = ("actuator_mass", "large_force_bandwidth"),
+                       controller: Controller | None = None,
+                       spring_fraction: float = SPRING_EFFECTIVE_MASS_FRACTION,
+                       dtype=jnp.float64) -> DesignProblem:
+    """A DesignProblem whose pairs are (motor, transmission, spring) records
+    (sea_opt.hardware), lumped with `lump` (efficiency explicit in the transmission record;
+    spring_fraction: share of the spring's mass moving with the motor, lump's default unless
+    given). Pair i of the problem
+    is parts[i]; dtype float64 unless asked for float32."""
+    combos = [space.make_combo(m, t, sp, spring_fraction, None) for m, t, sp in parts]
+    if not combos:
+        raise ValueError("problem_from_parts: no (motor, transmission, spring) given")
+    pairs = {f: jnp.asarray([getattr(c, f) for c in combos], dtype=dtype)
+             for f in space.COMBO_FIELDS}
+    return DesignProblem(pairs=pairs, req=req, lim=lim, sensor_resolution=sensor_resolution,
+                         gain_mode=gain_mode, objectives=tuple(objectives),
+                         controller=controller)
 
 
 def grid_axes(ds: space.DesignSpace, dtype=jnp.float64) -> dict[str, Array]:

@@ -28,6 +28,17 @@ OUTPUT_COLUMNS = ("omega_n", "omega_c", "Omega", "B", "B_emf", "Gamma", "zeta_c"
                   "cl_bandwidth_hz", "cl_peak", "impedance_max_N_per_m", "stiction_error_N")
 """Metric columns `sea-opt evaluate` appends: rad/s, rad/s, -, -, -, -, -, Hz, Hz, -, N/m, N."""
 
+UNIT_NAMED = {
+    "linear": {"m_m": "m_m_kg", "b_m": "b_m_N_s_per_m", "k_s": "k_s_N_per_m", "K_p": "K_p",
+               "K_d": "K_d_s", "F_sat": "F_sat_N", "V_sat": "V_sat_m_per_s"},
+    "rotary": {"m_m": "m_m_kg_m2", "b_m": "b_m_N_m_s_per_rad", "k_s": "k_s_N_m_per_rad",
+               "K_p": "K_p", "K_d": "K_d_s", "F_sat": "F_sat_N_m", "V_sat": "V_sat_rad_per_s"},
+}
+"""The same inputs under unit-named columns (pareto.csv's, sea_opt.design's keys)."""
+
+ROTARY_OUTPUT_NAMES = {"impedance_max_N_per_m": "impedance_max_N_m_per_rad",
+                       "stiction_error_N": "stiction_error_N_m"}
+
 DEFAULT_CHUNK = 1 << 18
 
 PRECISIONS = {"float64": np.float64, "float32": np.float32}
@@ -126,27 +137,47 @@ def evaluate_csv(in_path: str | os.PathLike, out_path: str | os.PathLike,
     """
     table = read_csv_columns(in_path)
     header = table.header
-    missing = [c for c in INPUT_COLUMNS if c not in header]
-    if missing:
-        raise UserError(f"{in_path}: missing column(s) {', '.join(map(repr, missing))} "
-                        f"(columns present: {', '.join(header)})")
-    clash = [c for c in (*OUTPUT_COLUMNS, "status") if c in header]
+    source, rotary = input_columns(header, in_path)
+    names = [ROTARY_OUTPUT_NAMES.get(c, c) if rotary else c for c in (*OUTPUT_COLUMNS,
+                                                                      "status")]
+    # A pareto.csv (unit-named inputs) carries its own metric columns: the evaluated ones go
+    # beside them, named evaluated_<name>, so the two can be compared.
+    if source["m_m"] != "m_m":
+        names = [f"evaluated_{c}" if c in header else c for c in names]
+    clash = [c for c in names if c in header]
     if clash:
         raise UserError(f"{in_path}: input already has output column(s) {', '.join(clash)}")
     n_ok = 0
     with atomic_file(out_path) as tmp, open(tmp, "w", newline="", encoding="utf-8") as fh:
-        fh.write(csv_text([[h] for h in (*header, *OUTPUT_COLUMNS, "status")]))  # header row
+        fh.write(csv_text([[h] for h in (*header, *names)]))  # header row
         for start in range(0, table.n_rows, settings.chunk_size):
             stop = start + settings.chunk_size
             cells = {h: table.cells(h, start, stop) for h in header}
-            n_ok += _evaluate_chunk(cells, header, settings, fh)
+            n_ok += _evaluate_chunk(cells, header, source, settings, fh)
     return {"rows": table.n_rows, "ok": n_ok, "flagged": table.n_rows - n_ok}
 
 
-def _evaluate_chunk(cells: dict[str, list[str]], header: list[str],
+def input_columns(header: list[str], path) -> tuple[dict[str, str], bool]:
+    """Which column holds each input (INPUT_COLUMNS, or their unit-named forms, linear or
+    rotary: a pareto.csv reads as is) and whether the units are rotary."""
+    for kind in ("plain", "linear", "rotary"):
+        cols = dict(zip(INPUT_COLUMNS, INPUT_COLUMNS, strict=True)) if kind == "plain" \
+            else UNIT_NAMED[kind]
+        if all(c in header for c in cols.values()):
+            return cols, kind == "rotary"
+    missing = [c for c in INPUT_COLUMNS if c not in header]
+    raise UserError(f"{path}: missing column(s) {', '.join(map(repr, missing))} "
+                    f"(or the unit-named {', '.join(UNIT_NAMED['linear'].values())}, or "
+                    f"rotary {', '.join(UNIT_NAMED['rotary'].values())}; columns present: "
+                    f"{', '.join(header)})")
+
+
+def _evaluate_chunk(cells: dict[str, list[str]], header: list[str], source: dict[str, str],
                     settings: EvaluationSettings, fh) -> int:
-    """Evaluate and write one chunk of rows; returns how many are ok."""
+    """Evaluate and write one chunk of rows (input c read from column source[c]); returns
+    how many are ok."""
     values, unparsable = {}, {}
+    cells = {**cells, **{c: cells[source[c]] for c in INPUT_COLUMNS}}
     for c in INPUT_COLUMNS:
         values[c], unparsable[c] = parse_float_cells(cells[c])
     result = evaluate_arrays(values, settings)
@@ -155,7 +186,7 @@ def _evaluate_chunk(cells: dict[str, list[str]], header: list[str],
     for c in INPUT_COLUMNS:
         # A cell that is not a number at all is named with its text.
         for i in np.flatnonzero(unparsable[c]):
-            status[i] = f"{status[i]}; {c} is not a number ({cells[c][i].strip()!r})"
+            status[i] = f"{status[i]}; {source[c]} is not a number ({cells[c][i].strip()!r})"
     ok = flags == 0
     out_columns = [cells[h] for h in header]
     for c in OUTPUT_COLUMNS:

@@ -142,3 +142,20 @@ def test_bad_row_and_bad_csv_name_the_place(tmp_path, capsys):
     assert main(["design", "export", str(LINEAR), "--row", "1", "--out", str(mine)]) == 2
     assert "not written by sea-opt" in capsys.readouterr().err
     assert mine.read_text() == "my notes\n"
+
+
+def test_evaluate_reads_pareto_csv_and_agrees_with_the_study(tmp_path, capsys):
+    # robinson1999's requirements (studies/robinson1999.toml): F_req 750 N, F_s 40 N, 8 Hz band.
+    out = tmp_path / "ev.csv"
+    assert main(["evaluate", str(LINEAR), "--out", str(out), "--force-required", "750",
+                 "--stiction-force", "40", "--impedance-band-hz", "8", "--quiet"]) == 0
+    with open(out, newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == sum(1 for _ in open(LINEAR)) - 1
+    for r in rows:
+        # the same closed forms from the same float64 inputs: equal to rounding
+        for mine, theirs in (("evaluated_cl_peak", "cl_peak"), ("lfb_hz", "lfb_hz"),
+                             ("impedance_max_N_per_m", "impedance_max_N_per_m")):
+            key = mine if mine in r else f"evaluated_{mine}"
+            assert float(r[key]) == pytest.approx(float(r[theirs]), rel=1e-12)
+        assert r["status"] == "ok"

@@ -15,6 +15,15 @@ DESCRIPTION = textwrap.dedent("""\
 
     Input columns (header row required; other columns are carried through unchanged):
       m_m [kg]  b_m [N s/m]  k_s [N/m]  K_p [-]  K_d [s]  F_sat [N]  V_sat [m/s]
+    or their unit-named forms (a pareto.csv reads as is): m_m_kg, b_m_N_s_per_m, k_s_N_per_m,
+    K_p, K_d_s, F_sat_N, V_sat_m_per_s, or rotary m_m_kg_m2, b_m_N_m_s_per_rad,
+    k_s_N_m_per_rad, F_sat_N_m, V_sat_rad_per_s (force then means torque [N m]). With
+    unit-named inputs, output columns the input already has (a pareto.csv's own metrics) are
+    written as evaluated_<name> beside them.
+or their unit-named forms (a pareto.csv reads as is): m_m_kg, b_m_N_s_per_m, k_s_N_per_m,
+K_p, K_d_s, F_sat_N, V_sat_m_per_s, or rotary m_m_kg_m2, b_m_N_m_s_per_rad, k_s_N_m_per_rad,
+F_sat_N_m, V_sat_rad_per_s (then force means torque [N m]). Output columns the input already
+has (a pareto.csv's own metrics) are written as evaluated_<name> beside them.
 
     Output: every input column, then omega_n, omega_c [rad/s], Omega, B, B_emf, Gamma, zeta_c,
     lfb_hz, cl_bandwidth_hz [Hz], cl_peak [-], impedance_max_N_per_m [N/m],

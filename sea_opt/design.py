@@ -33,6 +33,7 @@ from .errors import ConfigError, UserError
 from .hardware import Plant
 from .io import format_float, read_csv_table
 from .model import Gains, closed_loop, impedance, open_loop
+from .space import Combo
 
 PLANT_FIELDS = ("m_m", "b_m", "k_s", "F_sat", "V_sat")
 
@@ -311,3 +312,29 @@ def design_from_csv_row(path: str | Path, row: int) -> Design:
                   K_d=vals["K_d_s"], rotary=units == "rotary",
                   motor=cells.get("motor", ""), transmission=cells.get("transmission", ""),
                   source=f"{p.name} row {row}")
+
+
+PAIR_ONLY_OBJECTIVES = ("actuator_mass", "continuous_force")
+"""Objectives a fitted plant cannot give: its mass and continuous force are not in the logs."""
+
+
+def plant_combo(path: str | Path, actuator: str, key: str = "parts.plant") -> Combo:
+    """A design file's plant as the one (motor, transmission) pair of a study: m_m, b_m,
+    F_sat, V_sat from the file (its k_s and gains are ignored: the study sweeps them);
+    mass and continuous force unknown (NaN: no objective or limit may use them). Errors
+    name `key`, the file and what is missing."""
+    d, _ = read_design_file(path)
+    if d.units != actuator:
+        raise ConfigError(f"{key}: {path} is a {d.units} design; the study is {actuator}")
+    missing = [f for f in ("m_m", "b_m", "F_sat", "V_sat") if getattr(d, f) is None]
+    if missing:
+        keys = PLANT_KEYS[d.units]
+        raise ConfigError(f"{key}: {path} has no " + ", ".join(
+            f"plant.{keys[f]}" + (f" (the data bound it: {d._bounds_text([f])})"
+                                  if f in d.bounds else "") for f in missing)
+            + "; add the value to the file to sweep around this plant")
+    name = Path(path).name
+    return Combo(motor=d.motor or f"fitted plant ({name})", transmission=d.transmission
+                 or "as fitted", reduction=math.nan, lead_mm=math.nan, m_m=float(d.m_m),
+                 b_m=float(d.b_m), F_sat=float(d.F_sat), V_sat=float(d.V_sat),
+                 F_cont=math.nan, mass=math.nan)

@@ -27,7 +27,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import batching, catalog, constraints, kernel, model, pareto, quality, refine_study, space
+from . import (
+    batching,
+    catalog,
+    constraints,
+    design,
+    kernel,
+    model,
+    pareto,
+    quality,
+    refine_study,
+    space,
+)
 from . import checkpoint as ckpt
 from . import verify as verify_stage
 from ._types import TWO_PI
@@ -127,6 +138,20 @@ def _select(names, available: dict, what: str, key: str, path: Path) -> list[str
     return list(names)
 
 
+def _fitted_plant(c: dict, path: Path, rotary: bool) -> list:
+    """[parts] plant: the design file's plant as the study's one pair (sea_opt.design)."""
+    used = [n for n in c["objectives"]["names"] if n in design.PAIR_ONLY_OBJECTIVES]
+    if used:
+        raise ConfigError(f"{path}: objectives.names: {', '.join(used)} need the parts' mass "
+                          "and continuous force, which [parts] plant (a fitted plant) lacks")
+    rms = c["requirements"].get("rms_torque_N_m" if rotary else "rms_force_N")
+    if rms:
+        raise ConfigError(f"{path}: requirements.{'rms_torque_N_m' if rotary else 'rms_force_N'}"
+                          " needs the continuous force, which [parts] plant lacks")
+    return [design.plant_combo(_paths(path, c["parts"]["plant"]),
+                               "rotary" if rotary else "linear")]
+
+
 def setup(config: dict, path: Path) -> Setup:
     """Validate the config and build the design space (no candidate evaluated yet)."""
     c = resolve(config, path)
@@ -141,7 +166,7 @@ def setup(config: dict, path: Path) -> Setup:
             raise UserError(f"{c['parts']['motors_csv']}: motor name(s) {clash} already in "
                             "the catalog")
         motors.update(extra)
-    if not motors:
+    if not motors and not c["parts"]["plant"]:
         raise ConfigError(f"{path}: parts: no motors (use_catalog = false and no motors_csv)")
     chosen = _select(c["parts"]["motors"], motors, "motor", "parts.motors", path)
     if c["parts"]["peak_current_A"] is not None:
@@ -204,6 +229,8 @@ def setup(config: dict, path: Path) -> Setup:
             task_speed=r["task_speed_m_per_s"], rms_force=r["rms_force_N"], travel=travel,
             zeta_min=r["zeta_c_min"], zeta_max=r["zeta_c_max"])
         resolution = r["sensor_resolution_mm"] * 1e-3
+    if c["parts"]["plant"]:
+        combos, chosen = _fitted_plant(c, path, rotary), []
     g = c["gains"]
     if g["mode"] == "targets":
         g1 = np.array(g["omega_c_hz"], dtype=np.float64) * TWO_PI

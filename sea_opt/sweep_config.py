@@ -85,6 +85,10 @@ COMMON = {
         "peak_current_A": Key(NUM, None, _pos, "a positive number",
                               "amplifier peak current [A]: caps each motor's peak torque "
                               "(and continuous torque) at K_t x I_peak; unset: no cap"),
+        "plant": Key((str,), "", None, "a path",
+                     "a design file (docs/design-file.md, e.g. written by sea-opt fit "
+                     "--plant-out), relative to the study file: its plant is the one pair "
+                     "swept, in place of motors x transmissions"),
     },
     "gains": {
         "mode": Key((str,), "targets", lambda x: x in ("targets", "grid"),

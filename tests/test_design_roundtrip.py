@@ -159,3 +159,62 @@ def test_evaluate_reads_pareto_csv_and_agrees_with_the_study(tmp_path, capsys):
             key = mine if mine in r else f"evaluated_{mine}"
             assert float(r[key]) == pytest.approx(float(r[theirs]), rel=1e-12)
         assert r["status"] == "ok"
+
+
+FITTED_STUDY = """
+[study]
+name = "around-the-fit"
+[parts]
+plant = "plant.toml"
+[transmission]
+leads_mm = [5]
+screw_diameter_mm = 12
+screw_length_mm = 200
+nut_mass_g = 100
+[spring]
+k_s_min_N_per_m = 5e3
+k_s_max_N_per_m = 1e5
+k_s_count = 6
+[gains]
+omega_c_hz = [10, 20]
+zeta_c = [0.7]
+[requirements]
+force_required_N = 100
+operational_bandwidth_hz = 2
+[objectives]
+names = ["large_force_bandwidth", "impedance_max"]
+[outputs]
+plots = false
+"""
+
+
+def test_a_study_sweeps_around_a_fitted_plant(tmp_path, capsys):
+    fitted = Design(m_m=2.0, b_m=40.0, k_s=2.0e4, F_sat=None, V_sat=1.0, K_p=None, K_d=None,
+                    bounds={"F_sat": (120.0, None)}, source="fit")
+    plant = tmp_path / "plant.toml"
+    plant.write_text(design_toml(fitted, comment="sea-opt design file"))
+    study = tmp_path / "study.toml"
+    study.write_text(FITTED_STUDY)
+    out = tmp_path / "out"
+    # F_sat not identified: the study says so, with the bound, and writes nothing
+    assert main(["run", str(study), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "parts.plant" in err and "F_sat_N" in err and ">= 120.0" in err and not out.exists()
+    plant.write_text(design_toml(Design(**{**fitted.__dict__, "F_sat": 500.0, "bounds": {}}),
+                                 comment="sea-opt design file"))
+    assert main(["run", str(study), "--out", str(out), "--quiet"]) == 0
+    with open(out / "pareto.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert rows and all(float(r["m_m_kg"]) == 2.0 and float(r["F_sat_N"]) == 500.0
+                        for r in rows)
+    # each front row is the closed form of the fitted plant at the row's k_s and gains
+    for r in rows:
+        d = Design(m_m=2.0, b_m=40.0, k_s=float(r["k_s_N_per_m"]), F_sat=500.0, V_sat=1.0,
+                   K_p=float(r["K_p"]), K_d=float(r["K_d_s"]))
+        w = 2 * math.pi * float(r["cl_bandwidth_hz"])
+        assert abs(d.frequency_response([w / (2 * math.pi)])["closed_loop"][0]) == \
+            pytest.approx(1 / math.sqrt(2), rel=1e-9)  # the -3 dB definition
+    study.write_text(FITTED_STUDY.replace('"large_force_bandwidth", "impedance_max"',
+                                          '"actuator_mass", "impedance_max"'))
+    assert main(["run", str(study), "--out", str(tmp_path / "o2"), "--quiet"]) == 2
+    assert "actuator_mass" in capsys.readouterr().err

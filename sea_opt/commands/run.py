@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import textwrap
 
-from . import enable_x64
+from . import enable_x64, non_negative_int, positive_int
 
 HELP = "run a study config (studies/*.toml); results under results/<study>/"
 
@@ -37,6 +37,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--distributed", action="store_true",
                    help="call jax.distributed.initialize() first (multi-host: run the same "
                         "command on every host; docs/scaling.md)")
+    p.add_argument("--coordinator", metavar="HOST:PORT", default=None,
+                   help="with --distributed and no cluster launcher: the coordinator "
+                        "(process 0's host) address")
+    p.add_argument("--num-processes", type=positive_int, default=None,
+                   help="with --coordinator: how many processes take part")
+    p.add_argument("--process-id", type=non_negative_int, default=None,
+                   help="with --coordinator: this process's rank, 0 ... N-1")
     p.set_defaults(func=run)
 
 
@@ -59,15 +66,30 @@ def _limit_malloc_arenas() -> None:
         return
 
 
-def _initialize_distributed() -> None:
+def _initialize_distributed(args: argparse.Namespace) -> None:
     """jax.distributed.initialize() with the cluster's own settings (SLURM, Open MPI, TPU
-    pods, Kubernetes are detected by JAX); a failure is a UserError naming the flag."""
+    pods, Kubernetes are detected by JAX), or with --coordinator, --num-processes and
+    --process-id given; CPU processes exchange arrays through gloo collectives. A failure is
+    a UserError naming the flag."""
     import jax
 
     from ..errors import UserError
 
+    explicit = (args.coordinator, args.num_processes, args.process_id)
+    if any(v is not None for v in explicit) and not all(v is not None for v in explicit):
+        raise UserError("--coordinator, --num-processes and --process-id go together")
+    if any(v is not None for v in explicit) and not args.distributed:
+        raise UserError("--coordinator, --num-processes and --process-id need --distributed")
+    if args.process_id is not None and args.process_id >= args.num_processes:
+        raise UserError(f"--process-id {args.process_id} must be below --num-processes "
+                        f"{args.num_processes}")
+    if not args.distributed:
+        return
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")
     try:
-        jax.distributed.initialize()
+        jax.distributed.initialize(coordinator_address=args.coordinator,
+                                   num_processes=args.num_processes,
+                                   process_id=args.process_id)
     except (RuntimeError, ValueError) as exc:
         raise UserError(f"--distributed: jax.distributed.initialize() failed ({exc}); "
                         "run it under a cluster launcher or set the coordinator address "
@@ -77,8 +99,7 @@ def _initialize_distributed() -> None:
 def run(args: argparse.Namespace) -> int:
     _limit_malloc_arenas()
     enable_x64()
-    if args.distributed:
-        _initialize_distributed()
+    _initialize_distributed(args)
     from ..study import run_study
 
     summary = run_study(args.study, out_dir=args.out, overrides=args.overrides,

@@ -8,7 +8,8 @@ float64 only with `jax.config.update("jax_enable_x64", True)`, which the CLI set
 library user sets before building arrays.
 
 Names are imported on first use (PEP 562 `__getattr__`), so `import sea_opt` loads neither
-JAX nor matplotlib; `from sea_opt import run_study` imports what run_study needs.
+JAX nor matplotlib (nor does `sea-opt --help`); `from sea_opt import run_study` imports what
+run_study needs.
 
     components: Motor, Ballscrew, Gearbox, Spring, Actuator, Plant, lump
     model: Gains, Groups, Metrics, Requirements, groups, gains_for, metrics, open_loop,

@@ -27,11 +27,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from . import constraints, model, space
+from . import task as task_eval
 from ._types import TWO_PI, Array
 from .hardware import SPRING_EFFECTIVE_MASS_FRACTION, Plant
 from .objectives import OBJECTIVES
 from .objectives import signs as objective_signs
 from .sampled import Controller, sampled_spectral_radius_one
+from .task_config import TASK_CONSTRAINTS
+from .transmission import series_stiffness
 
 METRIC_NAMES = ("omega_n", "omega_c", "Omega", "B", "B_emf", "Gamma", "zeta_c", "K_p", "K_d",
                 "lfb", "cl_bandwidth", "cl_peak", "impedance_max", "stiction_error",
@@ -45,7 +48,7 @@ GAIN_MODES = ("targets", "grid")
 
 
 @partial(jax.tree_util.register_dataclass,
-         data_fields=["pairs", "req", "lim", "sensor_resolution"],
+         data_fields=["pairs", "req", "lim", "sensor_resolution", "task"],
          meta_fields=["gain_mode", "objectives", "controller"])
 @dataclass(frozen=True)
 class DesignProblem:
@@ -59,6 +62,8 @@ class DesignProblem:
     gain_mode: 'targets' (g1, g2 = ω_c [rad/s], ζ_c) or 'grid' (g1, g2 = K_p, K_d [s])
     objectives: objective names (sea_opt.objectives.OBJECTIVES), 1 or more
     controller: a sea_opt.sampled.Controller adds the sampled-loop stability margin; None not
+    task: the study's [task] arrays (sea_opt.task: drive, profiles, quadrant) adding the task
+        margins and objectives, or None
     """
 
     pairs: dict[str, Array]
@@ -68,6 +73,7 @@ class DesignProblem:
     gain_mode: str = "targets"
     objectives: tuple[str, ...] = ("actuator_mass", "large_force_bandwidth")
     controller: Controller | None = None
+    task: dict | None = None
 
     def __post_init__(self) -> None:
         # Static fields only: the data fields may be tracers or placeholders under jax transforms.
@@ -85,7 +91,8 @@ class DesignProblem:
     @property
     def constraint_names(self) -> tuple[str, ...]:
         extra = ("sampled_loop_stability",) if self.controller is not None else ()
-        return CONSTRAINT_NAMES + extra
+        tasks = TASK_CONSTRAINTS if self.task is not None else ()
+        return CONSTRAINT_NAMES + extra + tasks
 
     @property
     def n_pairs(self) -> int:
@@ -98,9 +105,14 @@ class DesignProblem:
                    dtype=jnp.float64) -> DesignProblem:
         """The problem of a design space's pairs (its k_s and gain axes are `grid_axes`).
         dtype: float64 (the default, what studies use) or float32, explicit."""
-        pairs = {f: jnp.asarray(v, dtype=dtype) for f, v in ds.combo_arrays.items()}
+        arrays = space.device_arrays(ds, dtype=dtype)
+        pairs = {f: arrays[f] for f in ds.combo_arrays}
+        task = None if ds.task is None else {"drive": arrays["task_drive"],
+                                             "profiles": arrays["task_profiles"],
+                                             "quadrant": arrays["task_quadrant"]}
         return cls(pairs=pairs, req=req, lim=lim, sensor_resolution=sensor_resolution,
-                   gain_mode=ds.gain_mode, objectives=tuple(objectives), controller=controller)
+                   gain_mode=ds.gain_mode, objectives=tuple(objectives), controller=controller,
+                   task=task)
 
 
 def problem_from_parts(parts, req: model.Requirements, lim: constraints.Limits,
@@ -149,10 +161,13 @@ class DesignEval:
 
 def design_plant(problem: DesignProblem, pair, k_s) -> tuple[Plant, dict[str, Array]]:
     """The lumped plant of pair `pair` (int, may be traced) with spring k_s, and the pair's
-    scalars (sea_opt.space.COMBO_FIELDS)."""
+    scalars (sea_opt.space.COMBO_FIELDS): m_m with the spring-mass model's share, and the
+    plant's stiffness the series stiffness of spring and transmission."""
     p = space.gather(problem.pairs, pair)
-    plant = Plant(m_m=p["m_m"], b_m=p["b_m"], k_s=k_s, F_sat=p["F_sat"], V_sat=p["V_sat"])
-    return plant, p
+    spring_mass = space.spring_mass(p, k_s)
+    plant = Plant(m_m=p["m_m"] + p["spring_mass_fraction"] * spring_mass, b_m=p["b_m"],
+                  k_s=series_stiffness(k_s, p["k_t"]), F_sat=p["F_sat"], V_sat=p["V_sat"])
+    return plant, {**p, "spring_mass": spring_mass}
 
 
 def design_gains(plant: Plant, gain_mode: str, g1, g2) -> model.Gains:
@@ -168,7 +183,8 @@ def evaluate_design(problem: DesignProblem, pair, k_s, g1, g2) -> DesignEval:
     plant, p = design_plant(problem, pair, k_s)
     gains = design_gains(plant, problem.gain_mode, g1, g2)
     m = model.metrics(plant, gains, problem.req)
-    cand = constraints.Candidate(plant=plant, gains=gains, metrics=m, continuous_force=p["F_cont"])
+    cand = constraints.Candidate(plant=plant, gains=gains, metrics=m, continuous_force=p["F_cont"],
+                                 ratings=space.ratings_of(p), spring_k_s=k_s)
     g = constraints.margins(cand, problem.lim)
     if problem.controller is not None:  # static: the study's choice, not a traced value
         radius = sampled_spectral_radius_one(plant, gains, problem.controller)
@@ -181,11 +197,17 @@ def evaluate_design(problem: DesignProblem, pair, k_s, g1, g2) -> DesignEval:
                          gains.K_p, gains.K_d, m.lfb, m.cl_bandwidth, m.cl_peak,
                          m.impedance_max, m.stiction_error, dyn])
     values = {
-        "actuator_mass": p["mass"], "large_force_bandwidth": m.lfb / TWO_PI,
+        "actuator_mass": p["mass"] + p["spring_mass"], "large_force_bandwidth": m.lfb / TWO_PI,
         "impedance_max": m.impedance_max, "stiction_error": m.stiction_error,
         "closed_loop_bandwidth": m.cl_bandwidth / TWO_PI, "dynamic_range": dyn,
         "continuous_force": p["F_cont"],
     }
+    if problem.task is not None:  # static: the study has a [task] section (sea_opt.task)
+        t = problem.task
+        tg, tobj, _ = task_eval.evaluate_one(t["drive"].take(pair), k_s, t["profiles"],
+                                             t["quadrant"])
+        g = jnp.concatenate([g, tg])
+        values.update(tobj)
     f = jnp.stack([values[n] for n in problem.objectives]) \
         * jnp.asarray(objective_signs(problem.objectives))
     feasible = (status == 0) & jnp.all(g <= 0) & jnp.all(jnp.isfinite(f))

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .task_config import TASK_OBJECTIVES
+
 OBJECTIVES = {
     "actuator_mass": ("min", "kg", "motor + transmission + spring mass"),
     "large_force_bandwidth": ("max", "Hz", "large-force bandwidth at F_req (eq 16, B_emf)"),
@@ -19,6 +21,7 @@ OBJECTIVES = {
     "continuous_force": ("max", "N", "continuous motor torque through the transmission"),
 }
 """Objective name → (sense, unit, meaning). Rotary units: kg m², Hz, N m/rad, N m, -, N m."""
+OBJECTIVES.update(TASK_OBJECTIVES)
 
 
 VERIFY_OBJECTIVES = {

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import kernel
+from . import kernel, space
 from ._types import TWO_PI
 from .io import format_float
 from .status import describe_status
@@ -62,10 +62,11 @@ def format_row(s, index_text: str, combo: int, k_s: float, g1_user: float, g2: f
     c = s.space.combos[combo]
     ff = format_float
     mt = metrics
+    m_m, mass = space.combo_masses(c, k_s)  # with the spring-mass model's k_s-dependent part
     return [
         index_text, c.motor, c.transmission, ff(c.lead_mm) if not s.rotary else ff(c.reduction),
-        ff(k_s), ff(g1_user), ff(g2), ff(c.m_m), ff(c.b_m), ff(c.F_sat), ff(c.V_sat),
-        ff(c.F_cont), ff(c.mass), ff(mt[0] / TWO_PI), ff(mt[1] / TWO_PI),
+        ff(k_s), ff(g1_user), ff(g2), ff(m_m), ff(c.b_m), ff(c.F_sat), ff(c.V_sat),
+        ff(c.F_cont), ff(mass), ff(mt[0] / TWO_PI), ff(mt[1] / TWO_PI),
         *[ff(x) for x in mt[2:9]], ff(mt[9] / TWO_PI), ff(mt[10] / TWO_PI), ff(mt[11]),
         ff(mt[12]), ff(mt[13]), ff(mt[14]), *[_margin(x) for x in margins],
         describe_status(int(status)),

@@ -19,7 +19,10 @@ STATUS_UNSTABLE = 1 << 7
 """Closed loop not asymptotically stable: Γ + B ≤ 0 (the characteristic polynomial's damping)."""
 
 STATUS_NON_FINITE = 1 << 8
-"""Inputs valid but a metric came out non-finite (overflow or underflow of the arithmetic)."""
+"""Inputs valid but a metric cannot be computed accurately in the arithmetic's precision: it
+came out non-finite, or a squared group it is formed from (B_emf², (Γ + B)², Γ², Ω⁴) overflows,
+or ω_n underflows to 0. Within those bounds the closed forms are accurate (they are scaled and
+cancellation-free), so this bit is the whole of the range limit."""
 
 STATUS_SAMPLED_UNSTABLE = 1 << 9
 """The linear sampled loop (ZOH plant, delay, filtered derivative) has a pole on or outside the
@@ -30,7 +33,8 @@ STATUS_DIVERGED = 1 << 10
 
 DESCRIPTIONS = {
     STATUS_UNSTABLE: "unstable closed loop (Gamma + B <= 0)",
-    STATUS_NON_FINITE: "numerically invalid (non-finite metric)",
+    STATUS_NON_FINITE: "numerically invalid (a metric or a squared group is outside the range "
+                       "of the arithmetic's precision)",
     STATUS_SAMPLED_UNSTABLE: "sampled loop unstable (discrete pole |z| >= 1)",
     STATUS_DIVERGED: "rollout diverged (non-finite state)",
 }

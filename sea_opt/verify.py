@@ -41,6 +41,7 @@ from ._types import TWO_PI
 from .errors import ConfigError
 from .hardware import Plant
 from .objectives import VERIFY_OBJECTIVES
+from .progress import Progress
 from .rollout import (
     CPU_COMPILER_OPTIONS,
     STATUS_DIVERGED,
@@ -48,6 +49,7 @@ from .rollout import (
     Controller,
     Friction,
     Limits,
+    RolloutMetrics,
     Sensor,
     rollout_one,
     sampled_spectral_radius_one,
@@ -303,7 +305,10 @@ def plant_columns(s, combo: np.ndarray, k_s: np.ndarray, g1: np.ndarray,
     N m/rad], the two gain values of the study's gain mode): the lumped plant, K_p, K_d,
     omega_n [rad/s] and B_emf, for grid and off-grid (refined) designs alike."""
     a = s.space.combo_arrays
-    cols = {"m_m": a["m_m"][combo], "b_m": a["b_m"][combo], "k_s": np.asarray(k_s, float),
+    # m_m with the spring-mass model's share; k_s the series stiffness of spring and
+    # transmission (sea_opt.space.lumped_at): the plant the closed forms saw.
+    m_m, k_series = space.lumped_at(a, np.asarray(combo), k_s)
+    cols = {"m_m": m_m, "b_m": a["b_m"][combo], "k_s": k_series,
             "F_sat": a["F_sat"][combo], "V_sat": a["V_sat"][combo]}
     p64 = Plant(**{k: jnp.asarray(v, jnp.float64) for k, v in cols.items()})
     gains, w_n, b_emf = jax.device_get(_gains_and_groups(
@@ -367,20 +372,22 @@ class VerifyResult:
         return anyc, prim
 
 
-def run_rollouts(s, vs: VerifySettings, index: np.ndarray, keep_trajectory: bool = False):
+def run_rollouts(s, vs: VerifySettings, index: np.ndarray, keep_trajectory: bool = False,
+                 progress=None):
     """Rollout metrics of flat indices per scenario (dict name → RolloutMetrics as numpy),
     the sampled-loop spectral radius, the designs' float64 columns, and, with keep_trajectory
     (a few designs), trajectories. Noise keys: the flat indices."""
     cols = _plants(s, index)
     keys = np.asarray(index, dtype=np.int64).astype(np.uint32)
-    roll, radius, trajs = rollout_columns(vs, cols, keys, keep_trajectory)
+    roll, radius, trajs = rollout_columns(vs, cols, keys, keep_trajectory, progress)
     return roll, radius, cols, trajs
 
 
 def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
-                    keep_trajectory: bool = False):
+                    keep_trajectory: bool = False, progress=None):
     """The [verify] scenarios of designs given as `plant_columns` (float32 rollouts in padded
     batches of vs.chunk_size; design i's sensor noise seeded by fold_in(seed, keys[i])).
+    progress: a sea_opt.progress.Progress told of each batch (designs x scenarios), or None.
 
     Returns (dict scenario → metric name → array, spectral radius, trajectories)."""
     f32 = np.float32
@@ -410,10 +417,20 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
             met = jax.device_get(met)
             parts.append({f: np.asarray(getattr(met, f))[:m] for f in
                           met.__dataclass_fields__})
+            if progress is not None:
+                progress.update(m)
             if keep_trajectory:
                 trajs[name] = jax.device_get(traj)
-        out[name] = {f: np.concatenate([q[f] for q in parts]) for f in parts[0]} if parts else {}
+        if parts:
+            out[name] = {f: np.concatenate([q[f] for q in parts]) for f in parts[0]}
+        else:  # no design to roll out (nothing feasible): empty columns, same names
+            out[name] = {f: np.empty(0, dtype=np.float32) for f in _ROLLOUT_FIELDS}
+            out[name]["status"] = np.empty(0, dtype=np.int32)
+            out[name]["spring_limit_hit"] = np.empty(0, dtype=bool)
     return out, np.concatenate(radius) if radius else np.empty(0), trajs
+
+
+_ROLLOUT_FIELDS = tuple(RolloutMetrics.__dataclass_fields__)
 
 
 def _pad(sl: np.ndarray, size: int) -> np.ndarray:
@@ -481,14 +498,17 @@ def margins_and_metrics(vs: VerifySettings, roll: dict, radius: np.ndarray, cols
 
 
 def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
-           front_index: np.ndarray) -> VerifyResult:
-    """Select the designs, roll them out, and return their metrics, margins and verdicts."""
+           front_index: np.ndarray, quiet: bool = True) -> VerifyResult:
+    """Select the designs, roll them out, and return their metrics, margins and verdicts
+    (quiet=False: a progress line on stderr, sea_opt.progress)."""
     import time
 
     t0 = time.perf_counter()
     index, mode = select(s, vs, feasible_index, front_index)
     t1 = time.perf_counter()
-    roll, radius, cols, _ = run_rollouts(s, vs, index)
+    with Progress(f"{s.config['study']['name']}: time domain", total=index.size *
+                  len(vs.scenarios), unit="rollouts", quiet=quiet) as bar:
+        roll, radius, cols, _ = run_rollouts(s, vs, index, progress=bar)
     G, met = margins_and_metrics(vs, roll, radius, cols)
     passed = np.all(G <= 0, axis=1)
     t2 = time.perf_counter()

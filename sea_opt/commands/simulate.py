@@ -6,9 +6,10 @@ import argparse
 import math
 import sys
 import textwrap
+import tomllib
 from pathlib import Path
 
-from ..errors import UserError
+from ..errors import ConfigError, UserError
 from . import (
     enable_x64,
     finite_float,
@@ -150,7 +151,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 def read_design(path: str | Path, row: int | None = None) -> tuple[dict, dict[str, str], object]:
     """Values (by internal name), where each came from, and the sea_opt.design.Design of a
     design file (TOML, docs/design-file.md) or of row `row` of a pareto.csv-like CSV."""
-    from ..design import design_from_csv_row, read_design_file
+    from ..design import design_from_csv_row, parse_design
 
     p = Path(path)
     if p.suffix.lower() == ".csv":
@@ -162,7 +163,7 @@ def read_design(path: str | Path, row: int | None = None) -> tuple[dict, dict[st
     else:
         if row is not None:
             raise UserError(f"--row {row}: only with a CSV --design (pareto.csv)")
-        d, where = read_design_file(p)
+        d, where = parse_design(_read_toml(p), p)
     values = {k: getattr(d, k) for k in ("m_m", "b_m", "k_s", "F_sat", "V_sat", "K_p", "K_d",
                                          "coulomb", "stiction") if getattr(d, k) is not None}
     if "coulomb" not in where:
@@ -318,7 +319,51 @@ def _flagify(message: str) -> str:
     return message
 
 
+def _read_toml(p: Path) -> dict:
+    """A design file's tables; unreadable files, invalid TOML and numbers no float64 holds
+    are errors naming the file."""
+    from ..study import reject_unrepresentable_numbers
+
+    try:
+        data = tomllib.loads(p.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise UserError(f"{p}: no such design file") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise UserError(f"{p}: cannot read design file ({exc})") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: not valid TOML ({exc})") from None
+    reject_unrepresentable_numbers(data, p)
+    return data
+
+
+def _check_job(args: argparse.Namespace, ctrl: dict) -> None:
+    """Refuse, before anything is compiled, a command frequency the controller's sampling
+    cannot represent and sizes that cannot fit (sea_opt.jobsize)."""
+    from .. import jobsize
+
+    nyquist = ctrl["sample_rate_hz"] / 2.0
+    frequencies = {"sine": [("--frequency-hz", args.frequency_hz)],
+                   "load-motion": [("--frequency-hz", args.frequency_hz)],
+                   "chirp": [("--f0-hz", args.f0_hz), ("--f1-hz", args.f1_hz)]}
+    for flag, f in frequencies.get(args.scenario, []):
+        if f is not None and f >= nyquist:
+            raise UserError(f"{flag} {f:g}: at or above the Nyquist frequency {nyquist:g} Hz of "
+                            f"--sample-rate-hz {ctrl['sample_rate_hz']:g}; the sampled controller "
+                            "would see an alias, not this signal; use a frequency below "
+                            f"{nyquist:g} Hz or raise --sample-rate-hz")
+    jobsize.check_substeps("--substeps", args.substeps)
+    jobsize.check_delay("--delay-samples", ctrl["delay_samples"], 1)
+    jobsize.note_if_long("--delay-samples", jobsize.eigen_seconds(ctrl["delay_samples"], 1),
+                         args.quiet)
+
+
 def run(args: argparse.Namespace) -> int:
+    from ..output_paths import check_outputs
+
+    check_outputs([("--out", args.out), ("--plot", args.plot)],
+                  [(flag, path) for flag, path in (("--design", args.design),
+                                                   ("--trajectory", args.trajectory))
+                   if path is not None])
     enable_x64()
     import numpy as np
 
@@ -327,14 +372,10 @@ def run(args: argparse.Namespace) -> int:
     from ..io import atomic_file, format_float, write_csv
     from ..model import Gains
 
-    for flag, path in (("--out", args.out), ("--plot", args.plot)):
-        if path is not None:
-            parent = Path(path).parent
-            if not parent.is_dir():
-                raise UserError(f"{flag} {path}: output folder {parent} does not exist")
     values = _design(args)
     scenario = _scenario(args)
     ctrl, notes = _controller_settings(args, values["design"])
+    _check_job(args, ctrl)
     try:
         controller = ro.Controller(substeps=args.substeps, **ctrl)
     except ValueError as exc:
@@ -374,7 +415,7 @@ def run(args: argparse.Namespace) -> int:
         title = (f"{args.scenario}: m_m={values['m_m']:g} {mass}, k_s={values['k_s']:g} {stiff}, "
                  f"K_p={values['K_p']:.3g}, K_d={values['K_d']:.3g} s, "
                  f"f_s={controller.sample_rate_hz:g} Hz, status {ro.describe_status(status)}")
-        with atomic_file(args.plot) as tmp_png:
+        with atomic_file(args.plot, "--plot") as tmp_png:
             plot_trajectory(cols, tmp_png, title=title, rotary=values["rotary"])
             write_csv(args.out, header, text_cols)
     else:

@@ -18,9 +18,11 @@ import io
 import math
 from pathlib import Path
 
+import jax.numpy as jnp
 import numpy as np
 
 from . import kernel, space
+from . import task as task_eval
 from ._types import TWO_PI
 from .io import format_float
 from .status import describe_status
@@ -47,7 +49,7 @@ def header(s, vr=None) -> list[str]:
             "omega_n_hz", "omega_c_hz_actual", "Omega", "B", "B_emf", "Gamma", "zeta_c_actual",
             "K_p", "K_d_s", "lfb_hz", "cl_bandwidth_hz", "cl_peak",
             f"impedance_max_{u['stiff']}", f"stiction_error_{u['force']}", "dynamic_range",
-            *[f"g_{n}" for n in s.constraint_names], "status"]
+            *task_columns(s), *[f"g_{n}" for n in s.constraint_names], "status"]
     return cols + (verify_columns(s, vr) if vr is not None else [])
 
 
@@ -55,10 +57,38 @@ def _margin(x) -> str:
     return format_float(x) if np.isfinite(x) else ("-inf" if x < 0 else "")
 
 
+TASK_COLUMNS = {"task_energy_per_cycle": "task_energy_per_cycle_J",
+                "task_energy_per_cycle_no_regen": "task_energy_per_cycle_no_regen_J",
+                "task_peak_electrical_power": "task_peak_electrical_power_W",
+                "task_rms_current": "task_rms_current_A"}
+"""pareto.csv columns of the [task] objectives (sea_opt.task), with their units."""
+
+
+def task_columns(s) -> list[str]:
+    """The [task] objective columns of pareto.csv ([] without a [task] section)."""
+    return list(TASK_COLUMNS.values()) if s.space.task is not None else []
+
+
+def task_cells(s, combo: np.ndarray, k_s: np.ndarray) -> list[list[str]]:
+    """The [task] objective cells of designs (pair index, k_s [N m/rad]), by the task kernel
+    the design kernel calls; one empty list per design without a [task] section."""
+    combo = np.asarray(combo, dtype=np.int64)
+    if s.space.task is None or combo.size == 0:
+        return [[] for _ in range(combo.size)]
+    a = space.device_arrays(s.space)
+    _, obj, _ = task_eval.evaluate(a["task_drive"].take(jnp.asarray(combo)),
+                                   jnp.asarray(k_s, dtype=jnp.float64), a["task_profiles"],
+                                   s.space.task.quadrant_efficiency)
+    obj = {n: np.asarray(v) for n, v in obj.items()}
+    return [[format_float(float(obj[n][r])) for n in TASK_COLUMNS] for r in range(combo.size)]
+
+
 def format_row(s, index_text: str, combo: int, k_s: float, g1_user: float, g2: float,
-               metrics: np.ndarray, margins: np.ndarray, status: int) -> list[str]:
+               metrics: np.ndarray, margins: np.ndarray, status: int,
+               task: list[str] = ()) -> list[str]:
     """The closed-form cells of one design: pair `combo`, k_s and the gains in user units
-    (g1_user: ω_c [Hz] or K_p), and its kernel outputs (sea_opt.kernel.DesignEval rows)."""
+    (g1_user: ω_c [Hz] or K_p), its kernel outputs (sea_opt.kernel.DesignEval rows) and its
+    [task] cells (`task_cells`)."""
     c = s.space.combos[combo]
     ff = format_float
     mt = metrics
@@ -68,7 +98,7 @@ def format_row(s, index_text: str, combo: int, k_s: float, g1_user: float, g2: f
         ff(k_s), ff(g1_user), ff(g2), ff(m_m), ff(c.b_m), ff(c.F_sat), ff(c.V_sat),
         ff(c.F_cont), ff(mass), ff(mt[0] / TWO_PI), ff(mt[1] / TWO_PI),
         *[ff(x) for x in mt[2:9]], ff(mt[9] / TWO_PI), ff(mt[10] / TWO_PI), ff(mt[11]),
-        ff(mt[12]), ff(mt[13]), ff(mt[14]), *[_margin(x) for x in margins],
+        ff(mt[12]), ff(mt[13]), ff(mt[14]), *task, *[_margin(x) for x in margins],
         describe_status(int(status)),
     ]
 
@@ -131,9 +161,10 @@ def grid_rows(s, index: np.ndarray, vr=None) -> list[list[str]]:
     ds = s.space
     ic, ik, i1, i2 = ds.unravel(index)
     targets = ds.gain_mode == "targets"
+    tc = task_cells(s, ic, ds.k_s[ik])
     rows = [format_row(s, str(int(index[r])), int(ic[r]), ds.k_s[ik[r]],
                        s.config["gains"]["omega_c_hz"][i1[r]] if targets else ds.g1[i1[r]],
-                       ds.g2[i2[r]], e.metrics[r], e.margins[r], e.status[r])
+                       ds.g2[i2[r]], e.metrics[r], e.margins[r], e.status[r], tc[r])
             for r in range(index.size)]
     if vr is not None:
         rows = [a + b for a, b in zip(rows, verify_cells(vr, index), strict=True)]
@@ -152,11 +183,12 @@ def off_grid_rows(s, combo: np.ndarray, values: np.ndarray, verified=None) -> li
         return []
     e = kernel.evaluate_designs(s.problem, combo, values)
     targets = s.space.gain_mode == "targets"
+    tc = task_cells(s, combo, values[:, 0])
     rows = []
     for r in range(combo.size):
         k_s, g1, g2 = values[r]
         rows.append(format_row(s, "", int(combo[r]), k_s, g1 / TWO_PI if targets else g1, g2,
-                               e.metrics[r], e.margins[r], e.status[r]))
+                               e.metrics[r], e.margins[r], e.status[r], tc[r]))
     if verified is not None:
         cells = verify_cells(verified, np.arange(combo.size, dtype=np.int64))
         rows = [a + b for a, b in zip(rows, cells, strict=True)]

@@ -178,3 +178,34 @@ def test_no_cross_module_use_of_private_names():
                     and not node.attr.startswith("__")):
                 found.append(f"{name}: {node.value.id}.{node.attr} (line {node.lineno})")
     assert not found, "private names used across modules: " + ", ".join(found)
+
+
+def _readme_layers() -> list[list[str]]:
+    """The module lines of README's architecture block, top to bottom."""
+    text = (PACKAGE.parent / "README.md").read_text(encoding="utf-8")
+    block = text.split("## Architecture", 1)[1].split("```", 2)[1]
+    layers = []
+    for line in block.splitlines()[2:]:  # after 'sea_opt/' and __init__.py
+        names = []
+        for token in line.split():
+            if not (token.endswith(".py") or token.endswith("/")):
+                break
+            names.append(token.removesuffix(".py").removesuffix("/"))
+        if names and line.startswith("  ") and not line.startswith("   "):
+            layers.append(names)
+    return layers
+
+
+def test_readme_architecture_is_the_import_order():
+    # README: "a module imports only from the lines above it and from modules left of it
+    # on its own line". Every package module is on a line, and no import goes up or right.
+    where = {m: (i, j) for i, names in enumerate(_readme_layers()) for j, m in enumerate(names)}
+
+    def top(module: str) -> str:
+        return module.removeprefix("sea_opt.").split(".")[0]
+
+    listed = {top(m) for m in MODULES if m != "sea_opt"}
+    assert listed <= set(where), f"not in README's architecture: {sorted(listed - set(where))}"
+    upward = sorted({(top(m), top(d)) for m, deps in _graph().items() if m != "sea_opt"
+                     for d in deps if top(d) != top(m) and where[top(d)] >= where[top(m)]})
+    assert not upward, f"imports against README's order: {upward}"

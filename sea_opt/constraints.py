@@ -35,6 +35,7 @@ class Limits:
     rms_force [N]: task RMS force, against the continuous force F_cont
     travel [m]: spring deflection allowed at the task peak force
     zeta_min, zeta_max [-]: closed-loop damping range
+    force_at_speed [-]: 1 to require the peak force at the task speed, 0 not to
     """
 
     omega_o: Scalar
@@ -46,6 +47,8 @@ class Limits:
     travel: Scalar
     zeta_min: Scalar
     zeta_max: Scalar
+    force_at_speed: Scalar = 1.0
+    """1: require the peak force at the task speed (eq 12's line); 0: check the two apart."""
     average_speed: Scalar = 0.0
     """task mean speed [m/s] (0: unset), against the transmission's average input speed
     limit and in its rating life"""
@@ -131,6 +134,16 @@ def peak_force(c: Candidate, lim: Limits) -> Array:
 def no_load_speed(c: Candidate, lim: Limits) -> Array:
     """v_task/V_sat − 1: the task speed is below the no-load speed (eq 12)."""
     return jnp.where(lim.task_speed > 0, lim.task_speed / c.plant.V_sat - 1.0, -jnp.inf)
+
+
+def force_at_speed(c: Candidate, lim: Limits) -> Array:
+    """F_peak / (F_sat (1 − v_task/V_sat)) − 1: the peak force is deliverable at the task
+    speed under eq 12's torque-speed line (+inf at or past the no-load speed). Set by
+    peak_force and task_speed together; −inf when either is unset."""
+    avail = c.plant.F_sat * (1.0 - lim.task_speed / c.plant.V_sat)
+    g = jnp.where(avail > 0, lim.peak_force / jnp.where(avail > 0, avail, 1.0) - 1.0, jnp.inf)
+    return jnp.where((lim.peak_force > 0) & (lim.task_speed > 0) & (lim.force_at_speed > 0),
+                     g, -jnp.inf)
 
 
 def continuous_force(c: Candidate, lim: Limits) -> Array:
@@ -239,6 +252,7 @@ CONSTRAINTS: dict[str, Callable[[Candidate, Limits], Array]] = {
     "impedance": impedance,
     "peak_force": peak_force,
     "no_load_speed": no_load_speed,
+    "force_at_speed": force_at_speed,
     "continuous_force": continuous_force,
     "spring_travel": spring_travel,
     "proportional_gain": proportional_gain,
@@ -267,10 +281,11 @@ INTERVAL_BOUNDS = ("large_force_bandwidth", "spring_travel", "stiction", "impeda
                    "proportional_gain")
 """k_s-dependent bounds: the first two are lower bounds, the last three upper bounds."""
 
-FIXED_CHECKS = ("peak_force", "no_load_speed", "continuous_force", "derivative_gain",
-                "damping", "transmission_repeated_peak", "transmission_momentary_peak",
-                "transmission_average_load", "transmission_input_speed",
-                "transmission_average_speed", "screw_buckling", "rating_life")
+FIXED_CHECKS = ("peak_force", "no_load_speed", "force_at_speed", "continuous_force",
+                "derivative_gain", "damping", "transmission_repeated_peak",
+                "transmission_momentary_peak", "transmission_average_load",
+                "transmission_input_speed", "transmission_average_speed", "screw_buckling",
+                "rating_life")
 """Constraints that do not depend on k_s when gains come from (ω_c, ζ_c): all or nothing."""
 
 

@@ -58,7 +58,8 @@ class DesignProblem:
         SI, one entry per (motor, transmission) pair)
     req: requirements of the metrics (sea_opt.model.Requirements)
     lim: constraint limits (sea_opt.constraints.Limits)
-    sensor_resolution: force-sensor deflection resolution [m or rad]; 0 leaves dynamic range NaN
+    sensor_resolution: the force sensor: a deflection step [m or rad], or (deflection step,
+        force step [N or N m]); a force resolution of 0 leaves dynamic range NaN
     gain_mode: 'targets' (g1, g2 = ω_c [rad/s], ζ_c) or 'grid' (g1, g2 = K_p, K_d [s])
     objectives: objective names (sea_opt.objectives.OBJECTIVES), 1 or more
     controller: a sea_opt.sampled.Controller adds the sampled-loop stability margin; None not
@@ -190,8 +191,12 @@ def evaluate_design(problem: DesignProblem, pair, k_s, g1, g2) -> DesignEval:
         radius = sampled_spectral_radius_one(plant, gains, problem.controller)
         g = jnp.concatenate([g, jnp.reshape(radius - 1.0, (1,))])
     status = model.status_flags(plant, gains, m)
-    resolution = problem.sensor_resolution
-    dyn = jnp.where(resolution > 0, plant.F_sat / (k_s * resolution), jnp.nan)
+    # The one sensor's force resolution: (deflection step, force step) gives k_s × the first
+    # plus the second; a scalar is a deflection step.
+    resolution = jnp.asarray(problem.sensor_resolution)
+    force_step = (k_s * resolution[0] + resolution[1] if resolution.shape == (2,)
+                  else k_s * resolution)
+    dyn = jnp.where(force_step > 0, plant.F_sat / force_step, jnp.nan)
     gr = m.groups
     metrics = jnp.stack([gr.omega_n, gr.omega_c, gr.Omega, gr.B, gr.B_emf, gr.Gamma, gr.zeta_c,
                          gains.K_p, gains.K_d, m.lfb, m.cl_bandwidth, m.cl_peak,

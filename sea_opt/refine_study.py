@@ -27,12 +27,14 @@ def verify_designs(s, vs, combo: np.ndarray, values: np.ndarray):
     n = int(combo.size)
     cols = verify_stage.plant_columns(s, combo, values[:, 0], values[:, 1], values[:, 2])
     keys = (ds.size + np.arange(n, dtype=np.int64)).astype(np.uint32)
-    roll, radius, _ = verify_stage.rollout_columns(vs, cols, keys)
-    G, met = verify_stage.margins_and_metrics(vs, roll, radius, cols)
+    st = verify_stage.screen_and_confirm(vs, cols, keys,
+                                         front_rows=lambda G, met, passed: np.arange(n))
+    G = st["G"]
     return verify_stage.VerifyResult(
-        mode="refined", index=np.arange(n, dtype=np.int64), metrics=met, margins=G,
+        mode="refined", index=np.arange(n, dtype=np.int64), metrics=st["met"], margins=G,
         constraint_names=vs.constraint_names, passed=np.all(G <= 0, axis=1), settings=vs,
-        timings={"refine_verify_s": time.perf_counter() - t0}, noise_keys=keys)
+        timings={"refine_verify_s": time.perf_counter() - t0}, confirmed=st["confirmed"],
+        marginal=st["marginal"], screen_error_max=st["screen_error_max"], noise_keys=keys)
 
 
 def verify_rows(vr, rows: np.ndarray):
@@ -40,6 +42,8 @@ def verify_rows(vr, rows: np.ndarray):
     return dataclasses.replace(vr, index=np.arange(rows.size, dtype=np.int64),
                    metrics={k: np.asarray(v)[rows] for k, v in vr.metrics.items()},
                    margins=vr.margins[rows], passed=vr.passed[rows],
+                   confirmed=None if vr.confirmed is None else vr.confirmed[rows],
+                   marginal=None if vr.marginal is None else vr.marginal[rows],
                    noise_keys=None if vr.noise_keys is None else vr.noise_keys[rows])
 
 

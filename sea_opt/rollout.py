@@ -113,7 +113,9 @@ class Friction:
 
 
 @partial(jax.tree_util.register_dataclass, data_fields=[],
-         meta_fields=["noise_std_N", "quantization_N", "encoder_resolution_m"])
+         meta_fields=["noise_std_N", "quantization_N", "encoder_resolution_m",
+                      "random_quantizer_phase", "deflection_resolution_m",
+                      "deflection_noise_std_m"])
 @dataclass(frozen=True)
 class Sensor:
     """The force sensor the controller reads (static).
@@ -122,34 +124,63 @@ class Sensor:
     quantization_N: force quantization step [N]; 0 = none (Table I's 2.5 N minimum resolvable
         force is the kind of figure this models)
     encoder_resolution_m: x_m encoder step for logs [m]; 0 = exact x_m
+    random_quantizer_phase: where the quantizer's steps sit relative to zero force is drawn
+        per run from the run's key (an offset o uniform in [−q/2, q/2), reading
+        q·round((F + o)/q) − o); False: steps at multiples of q. With it, a metric that
+        quantization makes chaotic can be averaged over runs (sea_opt.verify does).
     """
 
     noise_std_N: float = 0.0
     quantization_N: float = 0.0
     encoder_resolution_m: float = 0.0
+    random_quantizer_phase: bool = False
+    deflection_resolution_m: float = 0.0
+    deflection_noise_std_m: float = 0.0
+    """A deflection sensor on the spring instead of a load cell: the reading is k_s times a
+    deflection quantized in steps of deflection_resolution_m [m] (force quantum k_s × step,
+    per candidate) with Gaussian deflection noise [m]; set these or the _N fields, not both."""
 
     def __post_init__(self) -> None:
-        for name in ("noise_std_N", "quantization_N", "encoder_resolution_m"):
+        for name in ("noise_std_N", "quantization_N", "encoder_resolution_m",
+                     "deflection_resolution_m", "deflection_noise_std_m"):
             _finite("Sensor", name, getattr(self, name), lower=0.0)
+        if (self.deflection_resolution_m > 0 or self.deflection_noise_std_m > 0) and (
+                self.quantization_N > 0 or self.noise_std_N > 0):
+            raise ValueError("Sensor: a deflection sensor (deflection_*_m) or a load cell "
+                             "(quantization_N, noise_std_N), not both")
+        if not isinstance(self.random_quantizer_phase, bool):
+            raise ValueError("Sensor.random_quantizer_phase must be True or False, "
+                             f"got {self.random_quantizer_phase!r}")
+
+
+MOTOR_ENVELOPES = ("symmetric", "four_quadrant")
 
 
 @partial(jax.tree_util.register_dataclass, data_fields=["spring_travel_m"],
-         meta_fields=["saturation"])
+         meta_fields=["saturation", "motor_envelope"])
 @dataclass(frozen=True)
 class Limits:
     """Hard limits.
 
-    saturation: apply the motor limit of eq 12 (static)
+    saturation: apply the motor limit (static)
     spring_travel_m: spring deflection at which the hard stop engages [m]; inf = no stop
         (may be a batched array)
+    motor_envelope (static): "symmetric", eq 12 as the paper applies it,
+        |F_m| ≤ F_sat (1 − |v_m|/V_sat) whatever the force's sign; or "four_quadrant":
+        driving (F_m and v_m of one sign) on eq 12's torque-speed line, braking (F_m
+        opposing v_m, or v_m = 0) up to the current limit F_sat at any speed
     """
 
     saturation: bool = True
     spring_travel_m: Scalar = math.inf
+    motor_envelope: str = "symmetric"
 
     def __post_init__(self) -> None:
         if not isinstance(self.saturation, bool):
             raise ValueError(f"Limits.saturation must be True or False, got {self.saturation!r}")
+        if self.motor_envelope not in MOTOR_ENVELOPES:
+            raise ValueError(f"Limits.motor_envelope must be one of {MOTOR_ENVELOPES}, "
+                             f"got {self.motor_envelope!r}")
         v = self.spring_travel_m
         if _is_concrete(v):
             a = np.asarray(v, dtype=float)
@@ -169,8 +200,9 @@ class RolloutMetrics:
     Window (settle_s → horizon): rms_error_N and max_error_N of F_d − F_l (true force);
     amplitude_N and phase_rad of F_l's fundamental at the command frequency (Sine: against
     F_d's sine; LoadMotion: against x_l's sine; NaN for other scenarios);
-    saturation_ratio_max [-], the largest |F_m,cmd|/F_sat + |v_m|/V_sat: eq 12 limits the
-    motor exactly when this exceeds 1, and for a linear response it scales with the command
+    saturation_ratio_max [-], the largest |F_m,cmd|/F_sat + |v_m|/V_sat (four quadrants: the
+    speed term only while driving): the motor's limit binds exactly when this exceeds 1, and
+    for a linear response it scales with the command
     amplitude, so amplitude/ratio is the largest amplitude held without saturating.
     Whole horizon: peak_motor_force_N, peak_motor_speed_m_per_s, time_saturated_s,
     spring_limit_hit (bool), final_force_N.
@@ -222,6 +254,8 @@ twice the candidates through each chain of 8-wide ones, about 1.5-2x the through
 processor has them (without AVX-512 the code generator falls back to what it has). Other
 backends ignore the option."""
 
+_UNROLL_MAX = 8
+"""Sub-steps per control period written out in the compiled program; more run in a loop."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -386,17 +420,37 @@ def rollout_one(plant: Plant, gains: Gains, scenario: Scenario, controller: Cont
     inv_v_sat = 1.0 / V_sat
     f_alpha = c(tau / (tau + T))
     f_beta = K_d / c(tau + T)
-    seed = _noise_seed(key) if sensor.noise_std_N > 0 else None
+    # Force noise and quantum: a load cell's own, or k_s times a deflection sensor's.
+    noisy = sensor.noise_std_N > 0 or sensor.deflection_noise_std_m > 0
+    quantized = sensor.quantization_N > 0 or sensor.deflection_resolution_m > 0
+    noise_std = (c(sensor.noise_std_N) if sensor.noise_std_N > 0
+                 else k_s * c(sensor.deflection_noise_std_m))
+    quantum = (c(sensor.quantization_N) if sensor.quantization_N > 0
+               else k_s * c(sensor.deflection_resolution_m))
+    seed = _noise_seed(key) if noisy else None
+    q_offset = c(0.0)
+    if quantized and sensor.random_quantizer_phase:
+        phase_bits = _mix32(_noise_seed(jax.random.fold_in(key, 0x51A5E))[0])
+        q_offset = quantum * (phase_bits.astype(dtype) / 4294967296.0 - 0.5)
 
-    def limit(v):
-        """eq 12: the force the motor can give at speed v [N]."""
-        return F_sat * jnp.maximum(1.0 - jnp.abs(v) * inv_v_sat, 0.0)
+    four_quadrant = limits.motor_envelope == "four_quadrant"
+
+    def limit(v, cmd):
+        """The force the motor can give at speed v [N] in the direction of cmd: eq 12's
+        line (symmetric, or driving only in four quadrants; braking: the current limit)."""
+        line = F_sat * jnp.maximum(1.0 - jnp.abs(v) * inv_v_sat, 0.0)
+        return jnp.where(cmd * v > 0, line, F_sat) if four_quadrant else line
+
+    def speed_share(v, cmd):
+        """|v|/V_sat where eq 12's line applies (the saturation ratio's speed part)."""
+        r = jnp.abs(v) * inv_v_sat
+        return jnp.where(cmd * v > 0, r, 0.0) if four_quadrant else r
 
     def substep(x, v, cmd, x_l0, x_l1, v_l1):
         """One sub-step h: exact linear map, saturation, implicit dry friction, hard stop."""
         at_rest = (v == 0.0) if friction.velocity_window_m_per_s == 0 else jnp.abs(v) <= v_win
         if limits.saturation:
-            f_lim = limit(v)
+            f_lim = limit(v, cmd)
             f_m = jnp.clip(cmd, -f_lim, f_lim)
         else:
             f_m = cmd
@@ -441,12 +495,12 @@ def rollout_one(plant: Plant, gains: Gains, scenario: Scenario, controller: Cont
             # Box-Muller pair every other sample (k is the same for every candidate, so the
             # branch is a real branch under vmap).
             eta = jnp.where(k % 2 == 0, jnp.real(pair), jnp.imag(pair))
-            meas = meas + c(sensor.noise_std_N) * eta
+            meas = meas + noise_std * eta
             pair = jax.lax.cond(k % 2 == 1, lambda: _gaussian_pair(seed, (k + 1) // 2, dtype),
                                 lambda: pair)
-        if sensor.quantization_N > 0:
-            q = c(sensor.quantization_N)
-            meas = q * jnp.round(meas / q)
+        if quantized:
+            q = quantum
+            meas = q * jnp.round((meas + q_offset) / q) - q_offset
         meas = jax.lax.optimization_barrier(meas)
         e = f_d - meas
         deriv = f_alpha * deriv + f_beta * (e - e_prev)
@@ -464,8 +518,9 @@ def rollout_one(plant: Plant, gains: Gains, scenario: Scenario, controller: Cont
          y_prev, t10, t90, y_max, t_out, ratio_max) = acc
         # Sample-rate metrics (the state at t_k, the command held from t_k).
         if limits.saturation:
-            f_m0 = jnp.clip(cmd, -limit(v), limit(v))
-            ratio = jnp.abs(cmd) / F_sat + jnp.abs(v) * inv_v_sat
+            lim0 = limit(v, cmd)
+            f_m0 = jnp.clip(cmd, -lim0, lim0)
+            ratio = jnp.abs(cmd) / F_sat + speed_share(v, cmd)
             sat_n = sat_n + (ratio > 1.0).astype(dtype)
         else:
             f_m0 = cmd
@@ -494,18 +549,32 @@ def rollout_one(plant: Plant, gains: Gains, scenario: Scenario, controller: Cont
             t_out = jnp.where(jnp.abs(y - 1.0) > 0.02, t, t_out)
             y_prev = y
 
-        # Plant between samples: `substeps` sub-steps, unrolled.
+        # Plant between samples: `substeps` sub-steps, unrolled up to _UNROLL_MAX (a loop
+        # beyond: compile time grows with the unrolled length).
         x_new, v_new = x, v
-        if moves_load:
-            t_sub = [t + c(j * h) for j in range(n_sub + 1)]
-            loads = [scenario.signals(tj)[1:] for tj in t_sub]
+        zero = jnp.zeros((), dtype)
+        if n_sub <= _UNROLL_MAX:
+            if moves_load:
+                t_sub = [t + c(j * h) for j in range(n_sub + 1)]
+                loads = [scenario.signals(tj)[1:] for tj in t_sub]
+            else:
+                loads = [(zero, zero)] * (n_sub + 1)
+            for j in range(n_sub):
+                x_new, v_new, over = substep(x_new, v_new, cmd, loads[j][0], loads[j + 1][0],
+                                             loads[j + 1][1])
+                hit = hit | over
         else:
-            zero = jnp.zeros((), dtype)
-            loads = [(zero, zero)] * (n_sub + 1)
-        for j in range(n_sub):
-            x_new, v_new, over = substep(x_new, v_new, cmd, loads[j][0], loads[j + 1][0],
-                                         loads[j + 1][1])
-            hit = hit | over
+            def sub_body(j, state):
+                xs, vs_, hs = state
+                if moves_load:
+                    xl0 = scenario.signals(t + j.astype(dtype) * c(h))[1]
+                    xl1, vl1 = scenario.signals(t + (j + 1).astype(dtype) * c(h))[1:]
+                else:
+                    xl0 = xl1 = vl1 = zero
+                xs, vs_, over = substep(xs, vs_, cmd, xl0, xl1, vl1)
+                return xs, vs_, hs | over
+
+            x_new, v_new, hit = jax.lax.fori_loop(0, n_sub, sub_body, (x_new, v_new, hit))
         z_new = _pack_state(x_new, v_new, hit)
 
         acc = (peak_f, peak_v, sat_n, sum_e2, max_e, proj_s, proj_c,

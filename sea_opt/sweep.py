@@ -78,7 +78,8 @@ class Setup:
     space: space.DesignSpace
     req: model.Requirements
     lim: constraints.Limits
-    sensor_resolution: float
+    sensor_resolution: np.ndarray
+    """(deflection step [m or rad], force step [N or N m]): `sensor_resolution`."""
     objectives: tuple[str, ...]
     rotary: bool
     motors: dict
@@ -296,6 +297,7 @@ def setup(config: dict, path: Path) -> Setup:
             impedance_max=r["impedance_max_N_m_per_rad"], peak_force=r["peak_torque_N_m"],
             task_speed=r["task_speed_rad_per_s"], rms_force=r["rms_torque_N_m"], travel=travel,
             zeta_min=r["zeta_c_min"], zeta_max=r["zeta_c_max"],
+            force_at_speed=float(r["force_at_speed"]),
             average_speed=r["average_speed_rad_per_s"])
         resolution = math.radians(r["sensor_resolution_deg"])
     else:
@@ -321,6 +323,7 @@ def setup(config: dict, path: Path) -> Setup:
             impedance_max=r["impedance_max_N_per_m"], peak_force=r["peak_force_N"],
             task_speed=r["task_speed_m_per_s"], rms_force=r["rms_force_N"], travel=travel,
             zeta_min=r["zeta_c_min"], zeta_max=r["zeta_c_max"],
+            force_at_speed=float(r["force_at_speed"]),
             average_speed=r["average_speed_m_per_s"], life_h=r["life_h"],
             life_mean_force=(r["life_mean_force_N"] if r["life_mean_force_N"] is not None
                              else r["rms_force_N"]))
@@ -353,6 +356,7 @@ def setup(config: dict, path: Path) -> Setup:
                                     delay_samples=c["controller"]["delay_samples"])
         except ValueError as exc:
             raise ConfigError(f"{path}: [controller]: {exc}") from None
+    resolution = sensor_resolution(c, rotary, resolution)
     vs = verify_stage.settings(c, path, rotary, req, lim)
     _check_stage_sizes(c, path, controller, vs)
     doubtful.update({n: motors[n].doubtful for n in chosen if motors[n].doubtful})
@@ -447,6 +451,19 @@ def time_estimate_s(s: Setup) -> tuple[float, str]:
         parts.append(f"up to {designs:,} designs x {steps:,} control steps x "
                      f"{vs.controller.substeps} sub-steps in the time domain")
     return sweep_s, ", ".join(parts)
+
+
+def sensor_resolution(c: dict, rotary: bool, legacy: float) -> np.ndarray:
+    """(deflection step [m or rad], force step [N or N m]) of the study's one sensor
+    ([sensor]; without it requirements.sensor_resolution_*, a deflection step): the force
+    resolution of a design is k_s × the first plus the second (one of them is 0)."""
+    sn = c["sensor"]
+    if not sn["present"]:
+        return np.array([legacy, 0.0])
+    if sn["kind"] == "load_cell":
+        return np.array([0.0, sn["force_resolution_N_m" if rotary else "force_resolution_N"]])
+    step = math.radians(sn["resolution_deg"]) if rotary else sn["resolution_mm"] * 1e-3
+    return np.array([step, 0.0])
 
 
 # ---------------------------------------------------------------------------------------------

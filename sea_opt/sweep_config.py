@@ -253,6 +253,9 @@ LINEAR = {
                                  "of the task's load (default rms_force_N)"),
         "zeta_c_min": Key(NUM, 0.0, _nonneg, "a non-negative number", "[-]"),
         "zeta_c_max": Key(NUM, math.inf, _pos_or_inf, "a positive number", "[-]"),
+        "force_at_speed": Key((bool,), True, None, "true or false",
+                              "require the peak force at the task speed on eq 12's "
+                              "torque-speed line (false: the paper's separate checks)"),
         "sensor_resolution_mm": Key(NUM, 0.0, _nonneg, "a non-negative number",
                                     "spring deflection resolution [mm] (dynamic range)"),
     },
@@ -303,6 +306,9 @@ ROTARY = {
                                        "input speed)"),
         "zeta_c_min": Key(NUM, 0.0, _nonneg, "a non-negative number", "[-]"),
         "zeta_c_max": Key(NUM, math.inf, _pos_or_inf, "a positive number", "[-]"),
+        "force_at_speed": Key((bool,), True, None, "true or false",
+                              "require the peak force at the task speed on eq 12's "
+                              "torque-speed line (false: the paper's separate checks)"),
         "sensor_resolution_deg": Key(NUM, 0.0, _nonneg, "a non-negative number",
                                      "spring deflection resolution [deg]"),
     },
@@ -357,7 +363,21 @@ def verify_keys(rotary: bool) -> dict[str, Key]:
                                     "derivative filter cutoff [Hz] (default [controller] "
                                     "or inf)"),
         "substeps": Key((int,), 4, lambda v: v >= 1, "a whole number >= 1",
-                        "plant integration steps per control period"),
+                        "plant integration steps per control period of the float32 screen"),
+        "reference_substeps": Key((int,), 32, lambda v: v >= 1, "a whole number >= 1",
+                                  "plant integration steps per control period of the float64 "
+                                  "confirmation of every reported verdict"),
+        "reference_runs": Key((int,), 8, lambda v: v >= 1, "a whole number >= 1",
+                              "confirmation runs per design (sensor quantizer phase and noise "
+                              "drawn per run); metrics are their mean"),
+        "motor_envelope": Key((str,), "four_quadrant",
+                              lambda v: v in ("four_quadrant", "symmetric"),
+                              "'four_quadrant' or 'symmetric'",
+                              "motor limit in the rollouts: eq 12's line when driving and the "
+                              "current limit when braking, or eq 12 for both (the paper)"),
+        "screen_band": Key(NUM, 0.5, _nonneg, "a non-negative number",
+                           "a screened margin above -screen_band (value above "
+                           "(1 - screen_band) x limit) sends the design to confirmation"),
         f"noise_std_{f}": Key(NUM, 0.0, _nonneg, "a non-negative number",
                               f"force sensor noise standard deviation [{f}]"),
         f"quantization_{f}": Key(NUM, 0.0, _nonneg, "a non-negative number",
@@ -398,6 +418,95 @@ def verify_keys(rotary: bool) -> dict[str, Key]:
         "stiction_horizon_s": Key(NUM, 0.5, _pos, "a positive number",
                                   "stiction ramp length [s]; the last 80 % is measured"),
     }
+
+
+SENSOR_KINDS = ("deflection", "load_cell")
+
+
+def sensor_keys(rotary: bool) -> dict[str, Key]:
+    """The [sensor] section: the one force sensor every stage reads (docs/study-config.md).
+
+    A deflection sensor on the spring (force quantum k_s × resolution, per design) or a load
+    cell (its own force resolution). It sets the closed-form dynamic range and the rollouts'
+    quantization and noise; with it, requirements.sensor_resolution_* and
+    verify.quantization_* / verify.noise_std_* must stay unset.
+    """
+    f = "N_m" if rotary else "N"
+    x = "deg" if rotary else "mm"
+    return {
+        "kind": Key((str,), "deflection", lambda v: v in SENSOR_KINDS,
+                    "'deflection' or 'load_cell'", "what the sensor measures"),
+        f"resolution_{x}": Key(NUM, 0.0, _nonneg, "a non-negative number",
+                               f"deflection step [{x}] (kind = 'deflection')"),
+        f"noise_std_{x}": Key(NUM, 0.0, _nonneg, "a non-negative number",
+                              f"deflection noise standard deviation [{x}] (kind = "
+                              "'deflection')"),
+        f"force_resolution_{f}": Key(NUM, 0.0, _nonneg, "a non-negative number",
+                                     f"force step [{f}] (kind = 'load_cell')"),
+        f"force_noise_std_{f}": Key(NUM, 0.0, _nonneg, "a non-negative number",
+                                    f"force noise standard deviation [{f}] (kind = "
+                                    "'load_cell')"),
+    }
+
+
+def load_keys(rotary: bool) -> dict[str, Key]:
+    """The [load] section: the loads the actuator must be stable against (sea_opt.coupled)."""
+    m, k, b = ("kg_m2", "N_m_per_rad", "N_m_s_per_rad") if rotary else ("kg", "N_per_m",
+                                                                          "N_s_per_m")
+    return {
+        f"mass_min_{m}": Key(NUM, None, _pos, "a positive number",
+                             f"lightest load on the spring's output [{m}]"),
+        f"mass_max_{m}": Key(NUM, None, _pos, "a positive number",
+                             f"heaviest load [{m}]"),
+        "mass_count": Key((int,), 24, lambda v: v >= 1, "a whole number >= 1",
+                          "log-spaced load masses checked"),
+        f"stiffness_min_{k}": Key(NUM, 0.0, _nonneg, "a non-negative number",
+                                  f"softest environment [{k}] (0: a free load)"),
+        f"stiffness_max_{k}": Key(NUM, math.inf, _pos_or_inf, "a positive number or inf",
+                                  f"stiffest environment [{k}] (inf: the fixed load)"),
+        "stiffness_count": Key((int,), 12, lambda v: v >= 1, "a whole number >= 1",
+                               "log-spaced finite environment stiffnesses checked"),
+        f"damping_{b}": Key((list,), [0.0], _nonneg_list, "a non-empty list of numbers >= 0",
+                            f"environment dampings checked [{b}]"),
+    }
+
+
+def _nonneg_list(x) -> bool:
+    return (isinstance(x, list) and len(x) > 0
+            and all(isinstance(v, int | float) and not isinstance(v, bool) and v >= 0
+                    and math.isfinite(v) for v in x))
+
+
+def _sensor_checks(c: dict, config: dict, path: Path, actuator: str) -> None:
+    """[sensor] present: its kind's keys only, and the per-stage sensor keys left unset."""
+    c["sensor"]["present"] = "sensor" in config
+    rotary = actuator == "rotary"
+    f, x = ("N_m", "deg") if rotary else ("N", "mm")
+    if "dynamic_range" in c["objectives"]["names"]:
+        sn = c["sensor"]
+        key, value = ((f"requirements.sensor_resolution_{x}",
+                       c["requirements"][f"sensor_resolution_{x}"]) if not sn["present"] else
+                      (f"sensor.resolution_{x}", sn[f"resolution_{x}"])
+                      if sn["kind"] == "deflection" else
+                      (f"sensor.force_resolution_{f}", sn[f"force_resolution_{f}"]))
+        if value <= 0:
+            raise ConfigError(f"{path}: objective dynamic_range needs {key} > 0")
+    if not c["sensor"]["present"]:
+        return
+    given = config["sensor"]
+    other = ((f"force_resolution_{f}", f"force_noise_std_{f}")
+             if c["sensor"]["kind"] == "deflection" else (f"resolution_{x}", f"noise_std_{x}"))
+    for key in other:
+        if key in given:
+            raise ConfigError(f"{path}: sensor.{key} does not apply to sensor.kind = "
+                              f"'{c['sensor']['kind']}'")
+    res = f"sensor_resolution_{x}"
+    clash = [f"requirements.{res}"] if res in config.get("requirements", {}) else []
+    clash += [f"verify.{k}" for k in (f"quantization_{f}", f"noise_std_{f}")
+              if k in config.get("verify", {})]
+    if clash:
+        raise ConfigError(f"{path}: {clash[0]} is set by [sensor] (one sensor for every "
+                          "stage): remove it, or remove [sensor]")
 
 
 def _whole(lo: int):
@@ -443,6 +552,8 @@ def schema(actuator: str) -> dict[str, dict[str, Key]]:
     for section, keys in (LINEAR if actuator == "linear" else ROTARY).items():
         out.setdefault(section, {}).update(keys)
     out["verify"] = verify_keys(actuator == "rotary")
+    out["sensor"] = sensor_keys(actuator == "rotary")
+    out["load"] = load_keys(actuator == "rotary")
     out["refine"] = dict(REFINE_KEYS)
     out["task"] = task_keys(Key, REQUIRED, NUM)
     return out
@@ -497,7 +608,26 @@ def resolve(config: dict, path: Path) -> dict:
     if out["verify"]["enabled"] is None:
         out["verify"]["enabled"] = "verify" in config
     _cross_checks(out, path, actuator)
+    _sensor_checks(out, config, path, actuator)
+    _load_checks(out, config, path, actuator)
     return out
+
+
+def _load_checks(c: dict, config: dict, path: Path, actuator: str) -> None:
+    c["load"]["present"] = "load" in config
+    if not c["load"]["present"]:
+        return
+    m, k = ("kg_m2", "N_m_per_rad") if actuator == "rotary" else ("kg", "N_per_m")
+    ld = c["load"]
+    for key in (f"mass_min_{m}", f"mass_max_{m}"):
+        if ld[key] is None:
+            raise ConfigError(f"{path}: load.{key} is required in [load] (a positive number)")
+    if ld[f"mass_min_{m}"] > ld[f"mass_max_{m}"]:
+        raise ConfigError(f"{path}: load.mass_min_{m} exceeds load.mass_max_{m}")
+    if ld[f"stiffness_min_{k}"] > ld[f"stiffness_max_{k}"]:
+        raise ConfigError(f"{path}: load.stiffness_min_{k} exceeds load.stiffness_max_{k}")
+    if not c["verify"]["enabled"]:
+        raise ConfigError(f"{path}: [load] is checked by the time-domain stage: add [verify]")
 
 
 def _cross_checks(c: dict, path: Path, actuator: str) -> None:
@@ -562,6 +692,3 @@ def _cross_checks(c: dict, path: Path, actuator: str) -> None:
     needs_task = [n for n in c["objectives"]["names"] if n in TASK_OBJECTIVES]
     if needs_task and "task" not in c:
         raise ConfigError(f"{path}: objective(s) {', '.join(needs_task)} need a [task] section")
-    res = "sensor_resolution_mm" if actuator == "linear" else "sensor_resolution_deg"
-    if "dynamic_range" in c["objectives"]["names"] and r[res] <= 0:
-        raise ConfigError(f"{path}: objective dynamic_range needs requirements.{res} > 0")

@@ -5,7 +5,8 @@
    Reported: wall and CPU seconds of the process, and summary.json's stage timings (plots_s
    holds every PNG and report_points.json; the report page is built after summary.json is
    written and is timed here by rebuilding it in a process where everything is imported).
-2. robinson1999 with spring.k_s_count = 205 (1,003,680 candidates): the time `report.build`
+2. robinson1999 with spring.k_s_count = 139 (about 10^6 candidates with the shipped catalog:
+   7,200 per k_s value): the time `report.build`
    adds, the file size, and the time a headless Chromium takes from opening the file to the
    page's ready flag (every view drawn), when chromium and chromedriver are installed.
 
@@ -105,7 +106,7 @@ def main() -> None:
         res["robinson1999_report"]["open"] = _open_time(tmp / "warm" / "report.html")
         if not args.skip_1e6:
             big = tmp / "big"
-            res["robinson1999_1e6_run"] = _run(big, cache, ["spring.k_s_count=205"])
+            res["robinson1999_1e6_run"] = _run(big, cache, ["spring.k_s_count=139"])
             res["robinson1999_1e6_run"]["candidates"] = json.loads(
                 (big / "summary.json").read_text())["candidates"]
             res["robinson1999_1e6_report"] = _build(big)

@@ -55,9 +55,9 @@ def _log_ticks(axis) -> None:
     axis.set_major_formatter(_PLAIN)
     axis.set_minor_locator(LogLocator(base=10, subs=(0.2, 0.5), numticks=12))
 
-    def minor(v, _):  # label 2 and 5 only where the axis spans less than 1.5 decades
+    def minor(v, _):  # label 2 and 5 only where the axis spans less than 2 decades
         lo, hi = sorted(axis.get_view_interval())
-        return f"{v:g}" if lo > 0 and hi / lo < 30 else ""
+        return f"{v:g}" if lo > 0 and hi / lo < 100 else ""
 
     axis.set_minor_formatter(FuncFormatter(minor))
 
@@ -86,7 +86,7 @@ def pareto_figure(path: Path, names, sample_f, sample_ok, front_f, chosen, label
     pairs = [(0, 1)] if k == 2 else [(i, j) for i in range(k) for j in range(i + 1, k)]
     ncol = min(3, len(pairs))
     nrow = int(np.ceil(len(pairs) / ncol))
-    fig, axes = plt.subplots(nrow, ncol, figsize=(5.4 * ncol, 4.3 * nrow + 1.4), squeeze=False)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(5.4 * ncol, 3.9 * nrow + 1.4), squeeze=False)
     ok = np.asarray(sample_ok, dtype=bool)
     span = np.concatenate([S[ok], Fr, C] + ([] if R is None else [R]), axis=0)
     for ax, (i, j) in zip(axes.ravel(), pairs, strict=False):

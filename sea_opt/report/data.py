@@ -13,6 +13,7 @@ The report carries:
 from __future__ import annotations
 
 import csv
+import functools
 import importlib.util
 import json
 import math
@@ -52,9 +53,24 @@ def _number(text: str):
     return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf")
 
 
+@functools.lru_cache(maxsize=8)
+def _read_table_cached(path: Path, mtime_ns: int, size: int) -> tuple[list[str], dict]:
+    return _read_table(path)
+
+
 def read_table(path: Path) -> tuple[list[str], dict[str, list]]:
     """A sea-opt CSV as (header, columns); a column whose every non-empty cell is a number
-    holds JSON numbers (non-finite as strings), else strings."""
+    holds JSON numbers (non-finite as strings), else strings. Read once per file version
+    (the page reads ks_intervals.csv for the chart and the headline); do not mutate."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise UserError(f"{path}: missing (not a sea-opt design-sweep results folder?)") \
+            from None
+    return _read_table_cached(path, st.st_mtime_ns, st.st_size)
+
+
+def _read_table(path: Path) -> tuple[list[str], dict[str, list]]:
     try:
         with path.open(encoding="utf-8", newline="") as fh:
             rows = list(csv.reader(fh))

@@ -17,7 +17,7 @@ from collections.abc import Sequence
 
 from .errors import Interrupted, UserError
 
-COMMANDS = ("evaluate", "run", "report", "catalog", "fit", "simulate")
+COMMANDS = ("evaluate", "run", "report", "catalog", "fit", "simulate", "design")
 """Subcommand modules under sea_opt.commands, in the order `--help` lists them."""
 
 

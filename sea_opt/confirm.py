@@ -62,14 +62,15 @@ def _runs_of(roll: dict, n: int, runs: int, j: int) -> dict:
             for name, r in roll.items()}
 
 
-def confirm_columns(vs, cols: dict[str, np.ndarray], keys: np.ndarray) -> dict:
-    """Float64 rollouts at the reference step over `vs.reference_runs` runs per design.
+def confirm_columns(vs, cols: dict[str, np.ndarray], keys: np.ndarray, rollout_columns,
+                    margins_and_metrics) -> dict:
+    """Float64 rollouts at the reference step over `vs.reference_runs` runs per design;
+    `rollout_columns` and `margins_and_metrics` are the time-domain stage's own
+    (sea_opt.verify passes them in, so this module does not import it).
 
     Returns {"roll": mean metrics per scenario (as verify.rollout_columns), "radius",
     "G": margins of the mean metrics, "met": verify metrics, "sd": per-margin standard
     deviation over runs (n × margins), "static_error_spread": sd of the static error [N]}."""
-    from . import verify
-
     runs = vs.reference_runs
     n = int(np.asarray(keys).size)
     rep = {k: np.repeat(np.asarray(v), runs) for k, v in cols.items()}
@@ -78,13 +79,13 @@ def confirm_columns(vs, cols: dict[str, np.ndarray], keys: np.ndarray) -> dict:
                                  random_quantizer_phase=(vs.sensor.quantization_N > 0
                                                          or vs.sensor.deflection_resolution_m
                                                          > 0))
-    roll, radius, _ = verify.rollout_columns(vs, rep, reference_keys(keys, runs),
-                                             controller=ctl, dtype=np.float64, sensor=sensor)
+    roll, radius, _ = rollout_columns(vs, rep, reference_keys(keys, runs),
+                                      controller=ctl, dtype=np.float64, sensor=sensor)
     radius = np.asarray(radius).reshape(n, runs)[:, 0]  # the linear loop: the same every run
     mean = _mean_runs(roll, n, runs)
-    G, met = verify.margins_and_metrics(vs, mean, radius, cols)
-    per_run = np.stack([verify.margins_and_metrics(vs, _runs_of(roll, n, runs, j), radius,
-                                                   cols)[0] for j in range(runs)], axis=0)
+    G, met = margins_and_metrics(vs, mean, radius, cols)
+    per_run = np.stack([margins_and_metrics(vs, _runs_of(roll, n, runs, j), radius,
+                                            cols)[0] for j in range(runs)], axis=0)
     # Spread over the runs of the finite margins (a margin infinite in some run has none).
     ok = np.isfinite(per_run)
     cnt = ok.sum(axis=0)

@@ -6,14 +6,12 @@ docs/study-config.md) and "paper-reproduction" (sea_opt.paper).
 
 from __future__ import annotations
 
-import hashlib
-import json
 import os
 import tomllib
 from collections.abc import Sequence
-from dataclasses import dataclass
 from pathlib import Path
 
+from . import checkpoint
 from .errors import ConfigError, UserError
 from .output_paths import (
     check_output_file,
@@ -23,14 +21,9 @@ from .output_paths import (
     clean_folder_leftovers,
     same_file,
 )
-
-
-@dataclass(frozen=True)
-class StudySummary:
-    """What a finished study reports: the results folder and a few closing lines to print."""
-
-    out_dir: Path
-    lines: list[str]
+from .paper import run_paper_study
+from .results import StudySummary, config_hash  # noqa: F401  (re-exported)
+from .sweep import run_sweep_study
 
 
 def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> dict:
@@ -93,22 +86,17 @@ def apply_override(config: dict, item: str, path: Path) -> None:
     node[parts[-1]] = value
 
 
-def config_hash(config: dict) -> str:
-    """SHA-256 of the resolved config in canonical JSON: the same config, the same hash."""
-    blob = json.dumps(config, sort_keys=True, separators=(",", ":"), default=str)
-    return hashlib.sha256(blob.encode()).hexdigest()
-
-
 def _input_files(config: dict, path: Path) -> list[Path]:
-    """The study file and every file its config names (keys ending in `_csv`, relative to
-    the study file's folder)."""
+    """The study file and every file its config names (keys ending in `_csv`, and
+    `parts.plant`, relative to the study file's folder)."""
     found = [path]
 
     def walk(node):
         for key, value in node.items():
             if isinstance(value, dict):
                 walk(value)
-            elif key.endswith("_csv") and isinstance(value, str) and value:
+            elif (key.endswith("_csv") or key == "plant") and isinstance(value, str) \
+                    and value:
                 found.append(Path(value) if Path(value).is_absolute() else path.parent / value)
 
     walk(config)
@@ -119,8 +107,6 @@ def _prepare_target(out: str | os.PathLike, flag: str, inputs: list[Path],
                     create_folder: bool) -> Path:
     """Check the results folder and its checkpoint path before any work (sea_opt.output_paths),
     then repair or remove what a killed run of the same output left behind."""
-    from . import checkpoint
-
     target = check_results_folder(out, flag, inputs, create_folder)
     ck = checkpoint.path_for(target)
     check_output_file(ck, f"{flag} {target} (its checkpoint)", create_folder)
@@ -154,12 +140,8 @@ def run_study(path: str | os.PathLike, out_dir: str | os.PathLike | None = None,
     if resume and kind == "paper-reproduction":
         raise UserError(f"{p}: --resume applies to design-sweep studies; study.kind is {kind!r}")
     if kind == "paper-reproduction":
-        from .paper import run_paper_study
-
         return run_paper_study(config, p, target, quiet=quiet)
     if kind == "design-sweep":
-        from .sweep import run_sweep_study
-
         return run_sweep_study(config, p, target, quiet=quiet, resume=resume)
     raise ConfigError(f"{p}: study.kind must be one of 'design-sweep', 'paper-reproduction', "
                       f"got {kind!r}")

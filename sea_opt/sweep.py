@@ -11,11 +11,9 @@ written atomically (summary.json, pareto.csv, ks_intervals.csv, plots).
 
 from __future__ import annotations
 
-import csv
 import dataclasses
 import functools
 import hashlib
-import io
 import json
 import math
 import resource
@@ -29,20 +27,44 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import catalog, constraints, model, pareto, space, spring_mass, task_config, transmission
-from . import task as task_eval
+from . import (
+    batching,
+    catalog,
+    constraints,
+    design,
+    infeasibility,
+    jobsize,
+    kernel,
+    model,
+    pareto,
+    quality,
+    refine_study,
+    report,
+    space,
+    spring_mass,
+    task_config,
+    task_study,
+    transmission,
+)
+from . import checkpoint as ckpt
+from . import verify as verify_stage
 from ._types import TWO_PI
-from .errors import ConfigError, UserError
+from .errors import ConfigError, Interrupted, UserError
 from .hardware import Gearbox, Plant, Spring, motor_envelope
 from .io import atomic_directory, format_float
-from .study import StudySummary, config_hash
-from .sweep_config import OBJECTIVES, resolve
-from .transmission import series_stiffness
+from .objectives import OBJECTIVES
+from .plots import study as plots_study
+from .plots import task as plots_task
+from .progress import Progress
+from .report import points as report_points
+from .results import StudySummary, config_hash
+from .rows import csv_text as _csv_text
+from .rows import design_rows, grid_evals, verify_cells, write_rows_csv  # noqa: F401
+from .sampled import Controller
+from .sweep_config import resolve
 
-CONSTRAINT_NAMES = tuple(constraints.CONSTRAINTS)
-METRIC_NAMES = ("omega_n", "omega_c", "Omega", "B", "B_emf", "Gamma", "zeta_c", "K_p", "K_d",
-                "lfb", "cl_bandwidth", "cl_peak", "impedance_max", "stiction_error",
-                "dynamic_range")
+CONSTRAINT_NAMES = kernel.CONSTRAINT_NAMES
+METRIC_NAMES = kernel.METRIC_NAMES
 
 
 # ---------------------------------------------------------------------------------------------
@@ -74,6 +96,18 @@ class Setup:
         extra = ("sampled_loop_stability",) if self.controller is not None else ()
         tasks = task_config.TASK_CONSTRAINTS if self.space.task is not None else ()
         return CONSTRAINT_NAMES + extra + tasks
+
+    @functools.cached_property
+    def problem(self) -> kernel.DesignProblem:
+        """The study as a sea_opt.kernel.DesignProblem (float64 device arrays, built once)."""
+        return kernel.DesignProblem.from_space(self.space, self.req, self.lim,
+                                               self.sensor_resolution, self.objectives,
+                                               self.controller)
+
+    @functools.cached_property
+    def axes(self) -> dict:
+        """The grid's k_s, g1, g2 axes as float64 device arrays (sea_opt.kernel.grid_axes)."""
+        return kernel.grid_axes(self.space)
 
 
 def design_space_hash(ds: space.DesignSpace, peak_current_A: float | None = None) -> str:
@@ -183,6 +217,20 @@ def _select(names, available: dict, what: str, key: str, path: Path) -> list[str
     return list(names)
 
 
+def _fitted_plant(c: dict, path: Path, rotary: bool) -> list:
+    """[parts] plant: the design file's plant as the study's one pair (sea_opt.design)."""
+    used = [n for n in c["objectives"]["names"] if n in design.PAIR_ONLY_OBJECTIVES]
+    if used:
+        raise ConfigError(f"{path}: objectives.names: {', '.join(used)} need the parts' mass "
+                          "and continuous force, which [parts] plant (a fitted plant) lacks")
+    rms = c["requirements"].get("rms_torque_N_m" if rotary else "rms_force_N")
+    if rms:
+        raise ConfigError(f"{path}: requirements.{'rms_torque_N_m' if rotary else 'rms_force_N'}"
+                          " needs the continuous force, which [parts] plant lacks")
+    return [design.plant_combo(_paths(path, c["parts"]["plant"]),
+                               "rotary" if rotary else "linear")]
+
+
 def setup(config: dict, path: Path) -> Setup:
     """Validate the config and build the design space (no candidate evaluated yet)."""
     c = resolve(config, path)
@@ -197,7 +245,7 @@ def setup(config: dict, path: Path) -> Setup:
             raise UserError(f"{c['parts']['motors_csv']}: motor name(s) {clash} already in "
                             "the catalog")
         motors.update(extra)
-    if not motors:
+    if not motors and not c["parts"]["plant"]:
         raise ConfigError(f"{path}: parts: no motors (use_catalog = false and no motors_csv)")
     chosen = _select(c["parts"]["motors"], motors, "motor", "parts.motors", path)
     if c["parts"]["bus_voltage_V"] is not None:
@@ -280,6 +328,8 @@ def setup(config: dict, path: Path) -> Setup:
             life_mean_force=(r["life_mean_force_N"] if r["life_mean_force_N"] is not None
                              else r["rms_force_N"]))
         resolution = r["sensor_resolution_mm"] * 1e-3
+    if c["parts"]["plant"]:
+        combos, chosen = _fitted_plant(c, path, rotary), []
     g = c["gains"]
     if g["mode"] == "targets":
         g1 = np.array(g["omega_c_hz"], dtype=np.float64) * TWO_PI
@@ -301,19 +351,13 @@ def setup(config: dict, path: Path) -> Setup:
     controller = None
     if c["controller"]["sample_rate_hz"] is not None:
         try:
-            from .rollout import Controller
-        except ImportError as exc:  # the rollout engine is a separate module
-            raise ConfigError(f"{path}: [controller] needs sea_opt.rollout ({exc})") from None
-        try:
             controller = Controller(sample_rate_hz=c["controller"]["sample_rate_hz"],
                                     derivative_cutoff_hz=c["controller"]["derivative_cutoff_hz"],
                                     delay_samples=c["controller"]["delay_samples"])
         except ValueError as exc:
             raise ConfigError(f"{path}: [controller]: {exc}") from None
-    from . import verify
-
     resolution = sensor_resolution(c, rotary, resolution)
-    vs = verify.settings(c, path, rotary, req, lim)
+    vs = verify_stage.settings(c, path, rotary, req, lim)
     _check_stage_sizes(c, path, controller, vs)
     doubtful.update({n: motors[n].doubtful for n in chosen if motors[n].doubtful})
     return Setup(config=c, path=path, space=ds, req=req, lim=lim, sensor_resolution=resolution,
@@ -352,8 +396,6 @@ def _combo(path: Path, c: dict, motor: catalog.CatalogMotor, transmission, sprin
 def _check_axis_sizes(c: dict, n_combos: int, n_gains: int) -> None:
     """Refuse a design space whose axes cannot be held (the candidates themselves stream:
     memory is set by outputs.chunk_size, not by their count)."""
-    from . import jobsize
-
     n_k = c["spring"]["k_s_count"]
     # The k_s axis lives on the host and the device, and np.geomspace makes two temporaries.
     jobsize.check_memory(f"spring.k_s_count = {n_k}", 4.0 * 8.0 * n_k,
@@ -369,8 +411,6 @@ def _check_axis_sizes(c: dict, n_combos: int, n_gains: int) -> None:
 
 def _check_stage_sizes(c: dict, path: Path, controller, vs) -> None:
     """Refuse sampled-loop and time-domain settings whose programs cannot fit in memory."""
-    from . import jobsize
-
     try:
         if controller is not None:
             jobsize.check_delay("controller.delay_samples", controller.delay_samples,
@@ -394,8 +434,6 @@ def _check_stage_sizes(c: dict, path: Path, controller, vs) -> None:
 
 def time_estimate_s(s: Setup) -> tuple[float, str]:
     """Rough wall time of the sweep and the time-domain stage [s], and how it was reckoned."""
-    from . import jobsize
-
     n = s.space.size
     sweep_s = n / jobsize.CLOSED_FORM_PER_S
     parts = [f"{n:,} candidates"]
@@ -426,72 +464,6 @@ def sensor_resolution(c: dict, rotary: bool, legacy: float) -> np.ndarray:
         return np.array([0.0, sn["force_resolution_N_m" if rotary else "force_resolution_N"]])
     step = math.radians(sn["resolution_deg"]) if rotary else sn["resolution_mm"] * 1e-3
     return np.array([step, 0.0])
-
-
-# ---------------------------------------------------------------------------------------------
-# The kernel: ONE candidate
-
-
-def candidate(index, arrays: dict, shape: tuple[int, int, int, int], targets: bool,
-              req: model.Requirements, lim: constraints.Limits, resolution, controller=None):
-    """Every metric, margin and objective of ONE candidate (flat index, traced int64).
-
-    With a (static) rollout Controller the margins gain sampled_loop_stability: spectral
-    radius of the linear sampled loop − 1 (sea_opt.rollout.sampled_spectral_radius_one).
-    """
-    ic, ik, i1, i2 = space.decode(index, shape)
-    p = space.gather(arrays, ic)
-    k_s = arrays["k_s"][ik]
-    spring_mass = space.spring_mass(p, k_s)
-    plant = Plant(m_m=p["m_m"] + p["spring_mass_fraction"] * spring_mass, b_m=p["b_m"],
-                  k_s=series_stiffness(k_s, p["k_t"]), F_sat=p["F_sat"], V_sat=p["V_sat"])
-    a, b = arrays["g1"][i1], arrays["g2"][i2]
-    if targets:  # static Python flag (the study's gain mode), not a traced value
-        gains = model.gains_for(plant, a, b)
-    else:
-        gains = model.Gains(K_p=a, K_d=b)
-    m = model.metrics(plant, gains, req)
-    cand = constraints.Candidate(plant=plant, gains=gains, metrics=m, continuous_force=p["F_cont"],
-                                 ratings=space.ratings_of(p), spring_k_s=k_s)
-    g = constraints.margins(cand, lim)
-    if controller is not None:  # static: the study's choice, not a traced value
-        from .rollout import sampled_spectral_radius_one
-
-        radius = sampled_spectral_radius_one(plant, gains, controller)
-        g = jnp.concatenate([g, jnp.reshape(radius - 1.0, (1,))])
-    status = model.status_flags(plant, gains, m)
-    force_step = k_s * resolution[0] + resolution[1]  # the one sensor's force resolution
-    dyn = jnp.where(force_step > 0, plant.F_sat / force_step, jnp.nan)
-    gr = m.groups
-    metrics = jnp.stack([gr.omega_n, gr.omega_c, gr.Omega, gr.B, gr.B_emf, gr.Gamma, gr.zeta_c,
-                         gains.K_p, gains.K_d, m.lfb, m.cl_bandwidth, m.cl_peak,
-                         m.impedance_max, m.stiction_error, dyn])
-    objectives = {
-        "actuator_mass": p["mass"] + spring_mass, "large_force_bandwidth": m.lfb / TWO_PI,
-        "impedance_max": m.impedance_max, "stiction_error": m.stiction_error,
-        "closed_loop_bandwidth": m.cl_bandwidth / TWO_PI, "dynamic_range": dyn,
-        "continuous_force": p["F_cont"],
-    }
-    if "task_drive" in arrays:  # static: the study has a [task] section (sea_opt.task)
-        tg, tobj, _ = task_eval.evaluate_one(arrays["task_drive"].take(ic), k_s,
-                                             arrays["task_profiles"], arrays["task_quadrant"])
-        g = jnp.concatenate([g, tg])
-        objectives.update(tobj)
-    return metrics, g, status, objectives
-
-
-@functools.lru_cache(maxsize=8)
-def _batched_kernel(shape, targets: bool, objective_names: tuple[str, ...], controller=None):
-    signs = jnp.array([1.0 if OBJECTIVES[n][0] == "min" else -1.0 for n in objective_names])
-
-    def one(index, arrays, req, lim, resolution):
-        metrics, g, status, obj = candidate(index, arrays, shape, targets, req, lim, resolution,
-                                            controller)
-        f = jnp.stack([obj[n] for n in objective_names]) * signs
-        feasible = (status == 0) & jnp.all(g <= 0) & jnp.all(jnp.isfinite(f))
-        return metrics, g, status, f, feasible
-
-    return jax.jit(jax.vmap(one, in_axes=(0, None, None, None, None)))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -562,11 +534,9 @@ def checkpoint_key(s: Setup) -> str:
     outputs.checkpoint_interval_s, the design space's hash, the candidate count, the
     constraint and objective names, x64, and the sea-opt, jax and jaxlib versions and backend
     (chunks computed by another compiler would not give the same bytes)."""
-    from . import checkpoint
-
     cfg = {sec: dict(v) for sec, v in _json_safe(s.config).items()}
     cfg["outputs"].pop("checkpoint_interval_s", None)
-    return checkpoint.key({"config": cfg, "design_space_sha256": design_space_hash(s.space),
+    return ckpt.key({"config": cfg, "design_space_sha256": design_space_hash(s.space),
                            "candidates": s.space.size, "constraints": list(s.constraint_names),
                            "objectives": list(s.objectives),
                            "x64": bool(jax.config.jax_enable_x64),
@@ -682,9 +652,6 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
     checkpoint: write the running state every `interval_s` and, with `resume`, continue
     from a checkpoint written for the same config and design space (sea_opt.checkpoint);
     ignored with keep_candidates (those rows are not checkpointed) or several processes."""
-    from . import batching
-    from . import checkpoint as ckpt
-
     t0 = time.perf_counter()
     ds = s.space
     n = ds.size
@@ -694,8 +661,9 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
     if ds.task is not None:  # a task candidate holds P x n samples: bound the chunk's memory
         requested = min(requested, ds.task.max_chunk)
     chunk = batching.plan_chunk(requested, max(n, 1), n_dev)
-    kernel = _batched_kernel(ds.shape, ds.gain_mode == "targets", s.objectives, s.controller)
-    arrays = batching.replicate(space.device_arrays(ds), sharding)
+    problem = dataclasses.replace(s.problem, pairs=batching.replicate(s.problem.pairs, sharding),
+                                  task=batching.replicate(s.problem.task, sharding))
+    axes = batching.replicate(s.axes, sharding)
     stride = max(1, math.ceil(n / s.config["outputs"]["plot_sample"]))
     names = s.constraint_names
     st = _State(len(names), len(s.objectives), collect_feasible > 0, ds.shape[0])
@@ -720,8 +688,6 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
             print(f"note: {checkpoint.path} exists; starting over (pass --resume to continue "
                   "from it); it will be replaced", file=sys.stderr)
     last_save = time.perf_counter()
-    from .progress import Progress
-
     bar = Progress(f"{s.config['study']['name']}: closed-form sweep", total=n, unit="candidates",
                    quiet=quiet, initial=st.start)
     stop_request = _InterruptAtChunkEnd()
@@ -731,9 +697,10 @@ def run_sweep(s: Setup, quiet: bool = True, keep_candidates: bool = False,
             idx = np.arange(start, start + chunk, dtype=np.int64)
             idx[stop - start:] = start  # pad: reuse one compiled shape, padded rows dropped below
             ta = time.perf_counter()
-            metrics, g, status, f, feas = batching.fetch(
-                kernel(batching.shard_batch(idx, sharding), arrays, s.req, s.lim,
-                       s.sensor_resolution))
+            e = batching.fetch(kernel.evaluate_grid_batch(problem, axes,
+                                                          batching.shard_batch(idx, sharding)))
+            metrics, g, status, f, feas = (e.metrics, e.margins, e.status, e.objectives,
+                                           e.feasible)
             st.t_eval += time.perf_counter() - ta
             m = stop - start
             g, status, f, feas = g[:m], status[:m], f[:m], feas[:m]
@@ -843,9 +810,6 @@ def _raise_interrupted(s: Setup, st: _State, n: int, chunk: int, n_dev: int,
                        checkpoint: Checkpointing | None, key: str | None) -> None:
     """Write the checkpoint of an interrupted sweep (when the run checkpoints) and raise
     Interrupted saying where it is and how to continue."""
-    from . import checkpoint as ckpt
-    from .errors import Interrupted
-
     if checkpoint is None:
         raise Interrupted(f"interrupted at candidate {st.start:,} of {n:,}; this run is not "
                           "checkpointed (outputs.candidates_parquet or several processes), "
@@ -859,28 +823,11 @@ def _raise_interrupted(s: Setup, st: _State, n: int, chunk: int, n_dev: int,
 
 
 def evaluate_indices(s: Setup, index: np.ndarray, with_objectives: bool = False) -> tuple:
-    """(metrics, margins, status) of chosen flat indices (host arrays); with_objectives: also
-    the objectives (minimization form) as a fourth array."""
-    if index.size == 0:
-        empty = (np.empty((0, len(METRIC_NAMES))), np.empty((0, len(s.constraint_names))),
-                 np.empty(0, dtype=np.int32), np.empty((0, len(s.objectives))))
-        return empty if with_objectives else empty[:3]
-    kernel = _batched_kernel(s.space.shape, s.space.gain_mode == "targets", s.objectives,
-                             s.controller)
-    arrays = space.device_arrays(s.space)
-    # The sweep's chunk shape, padded: the compiled program is reused, memory stays bounded.
-    chunk = min(s.config["outputs"]["chunk_size"], max(s.space.size, 1))
-    out = ([], [], [], [])
-    for start in range(0, index.size, chunk):
-        part = np.asarray(index[start:start + chunk], dtype=np.int64)
-        m = part.size
-        padded = np.concatenate([part, np.full(chunk - m, part[0], dtype=np.int64)])
-        metrics, g, status, f, _ = jax.device_get(
-            kernel(jnp.asarray(padded), arrays, s.req, s.lim, s.sensor_resolution))
-        for acc, v in zip(out, (metrics, g, status, f), strict=True):
-            acc.append(np.asarray(v)[:m])
-    res = tuple(np.concatenate(v) for v in out)
-    return res if with_objectives else res[:3]
+    """(metrics, margins, status) of chosen flat indices (host arrays; sea_opt.kernel);
+    with_objectives: also the objectives (minimization form) as a fourth array."""
+    e = grid_evals(s, index)
+    out = (e.metrics, e.margins, e.status, e.objectives)
+    return out if with_objectives else out[:3]
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1080,158 +1027,6 @@ def design_curves_at(s: Setup, combo: np.ndarray, values: np.ndarray,
 # Outputs
 
 
-def _units(rotary: bool) -> dict[str, str]:
-    if rotary:
-        return {"force": "N_m", "stiff": "N_m_per_rad", "mass": "kg_m2", "damp": "N_m_s_per_rad",
-                "speed": "rad_per_s"}
-    return {"force": "N", "stiff": "N_per_m", "mass": "kg", "damp": "N_s_per_m",
-            "speed": "m_per_s"}
-
-
-def _verify_columns(s: Setup, vr) -> list[str]:
-    u = _units(s.rotary)
-    f, k = u["force"], u["stiff"]
-    names = {"sampled_radius": "rollout_sampled_radius", "step_overshoot": "rollout_step_overshoot",
-             "step_rise_time_s": "rollout_step_rise_time_s",
-             "step_settling_time_s": "rollout_step_settling_time_s",
-             "sine_amplitude": f"rollout_sine_amplitude_{f}",
-             "sine_saturation_ratio": "rollout_sine_saturation_ratio",
-             "sine_held_amplitude": f"rollout_sine_held_amplitude_{f}",
-             "sine_lfb_closed_form": f"closed_form_lfb_amplitude_{f}",
-             "static_error": f"rollout_static_error_{f}",
-             "static_error_closed_form": f"closed_form_static_error_{f}",
-             "static_error_spread": f"rollout_static_error_spread_{f}",
-             "impedance": f"rollout_impedance_{k}",
-             "coupled_radius": "coupled_radius",
-             "coupled_worst_load_mass": "coupled_worst_load_mass_" + (
-                 "kg_m2" if s.rotary else "kg"),
-             "coupled_worst_stiffness": f"coupled_worst_stiffness_{k}",
-             "impedance_passive": "impedance_passive_continuous"}
-    return ([names[m] for m in names] + [f"g_{n}" for n in vr.constraint_names]
-            + ["rollout_status", "rollout_verdict"])
-
-
-def _verify_cells(vr, index: np.ndarray) -> list[list[str]]:
-    from .rollout import describe_status
-
-    rows = []
-    pos = vr.lookup(np.asarray(index, dtype=np.int64))
-    keys = [m for m in vr.metrics if m != "status"]
-    for p in pos:
-        if p < 0:
-            rows.append([""] * (len(keys) + len(vr.constraint_names)) + ["", "not verified"])
-            continue
-        cells = [_cell(vr.metrics[k][p]) for k in keys] + [_cell(x) for x in vr.margins[p]]
-        failed = [n for n, x in zip(vr.constraint_names, vr.margins[p], strict=True)
-                  if not x <= 0]
-        verdict = "pass" if not failed else "fail: " + " ".join(failed)
-        if vr.marginal is not None and vr.marginal[p].any():
-            near = [n for n, m in zip(vr.constraint_names, vr.marginal[p], strict=True) if m]
-            verdict += " (marginal: " + " ".join(near) + ")"
-        if vr.confirmed is not None and not vr.confirmed[p]:
-            verdict += " (screened)"
-        rows.append(cells + [describe_status(int(vr.metrics["status"][p])), verdict])
-    return rows
-
-
-def _cell(x) -> str:
-    x = float(x)
-    if math.isnan(x):
-        return "nan"
-    if math.isinf(x):
-        return "inf" if x > 0 else "-inf"
-    return format_float(x)
-
-
-TASK_COLUMNS = {"task_energy_per_cycle": "task_energy_per_cycle_J",
-                "task_energy_per_cycle_no_regen": "task_energy_per_cycle_no_regen_J",
-                "task_peak_electrical_power": "task_peak_electrical_power_W",
-                "task_rms_current": "task_rms_current_A"}
-"""pareto.csv columns of the [task] objectives (sea_opt.task), with their units."""
-
-
-def task_columns(s: Setup) -> list[str]:
-    """The [task] objective columns of pareto.csv ([] without a [task] section)."""
-    return list(TASK_COLUMNS.values()) if s.space.task is not None else []
-
-
-def task_cells(s: Setup, combo: np.ndarray, k_s: np.ndarray) -> list[list[str]]:
-    """The [task] objective cells of designs (pair index, k_s [N m/rad]), by the task kernel
-    the sweep's kernel calls; one empty list per design without a [task] section."""
-    combo = np.asarray(combo, dtype=np.int64)
-    if s.space.task is None or combo.size == 0:
-        return [[] for _ in range(combo.size)]
-    a = space.device_arrays(s.space)
-    _, obj, _ = task_eval.evaluate(a["task_drive"].take(jnp.asarray(combo)),
-                                   jnp.asarray(k_s, dtype=jnp.float64), a["task_profiles"],
-                                   s.space.task.quadrant_efficiency)
-    obj = {n: np.asarray(v) for n, v in obj.items()}
-    return [[format_float(float(obj[n][r])) for n in TASK_COLUMNS] for r in range(combo.size)]
-
-
-def design_rows(s: Setup, index: np.ndarray, vr=None) -> tuple[list[str], list[list[str]]]:
-    """pareto.csv header and rows: design variables in user units, lumped plant, metrics,
-    margins, objectives; with a sea_opt.verify.VerifyResult also the rollout metrics, margins
-    and verdict. Deterministic text (shortest round-trip floats)."""
-    metrics, g, status = evaluate_indices(s, index)
-    ds = s.space
-    u = _units(s.rotary)
-    ic, ik, i1, i2 = ds.unravel(index)
-    gain_cols = (["omega_c_hz", "zeta_c"] if ds.gain_mode == "targets"
-                 else ["K_p_grid", "K_d_s_grid"])
-    header = (["index", "motor", "transmission", "lead_mm" if not s.rotary else "ratio",
-               f"k_s_{u['stiff']}", *gain_cols,
-               f"m_m_{u['mass']}", f"b_m_{u['damp']}", f"F_sat_{u['force']}",
-               f"V_sat_{u['speed']}", f"F_cont_{u['force']}", "actuator_mass_kg",
-               "omega_n_hz", "omega_c_hz_actual", "Omega", "B", "B_emf", "Gamma", "zeta_c_actual",
-               "K_p", "K_d_s", "lfb_hz", "cl_bandwidth_hz", "cl_peak",
-               f"impedance_max_{u['stiff']}", f"stiction_error_{u['force']}", "dynamic_range",
-               *task_columns(s), *[f"g_{n}" for n in s.constraint_names], "status"])
-    rows = []
-    ff = format_float
-    tc = task_cells(s, ic, ds.k_s[ik])
-    for r in range(index.size):
-        combo = ds.combos[ic[r]]
-        mt = metrics[r]
-        g1 = s.config["gains"]["omega_c_hz"][i1[r]] if ds.gain_mode == "targets" \
-            else ds.g1[i1[r]]
-        m_m, mass = space.combo_masses(combo, ds.k_s[ik[r]])
-        rows.append([
-            str(int(index[r])), combo.motor, combo.transmission,
-            ff(combo.lead_mm) if not s.rotary else ff(combo.reduction), ff(ds.k_s[ik[r]]),
-            ff(g1), ff(ds.g2[i2[r]]), ff(m_m), ff(combo.b_m), ff(combo.F_sat),
-            ff(combo.V_sat), ff(combo.F_cont), ff(mass),
-            ff(mt[0] / TWO_PI), ff(mt[1] / TWO_PI), *[ff(x) for x in mt[2:9]],
-            ff(mt[9] / TWO_PI), ff(mt[10] / TWO_PI), ff(mt[11]), ff(mt[12]), ff(mt[13]),
-            ff(mt[14]), *tc[r],
-            *[ff(x) if np.isfinite(x) else ("-inf" if x < 0 else "") for x in g[r]],
-            model.describe_status(int(status[r])),
-        ])
-    if vr is not None:
-        header = header + _verify_columns(s, vr)
-        rows = [a + b for a, b in zip(rows, _verify_cells(vr, index), strict=True)]
-    return header, rows
-
-
-def _write_rows_csv(path: Path, s: Setup, index: np.ndarray, block: int = 4096,
-                    vr=None) -> None:
-    """pareto.csv written block by block: memory bounded whatever the front size."""
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        w = csv.writer(fh, lineterminator="\n")
-        header, _ = design_rows(s, index[:0], vr)
-        w.writerow(header)
-        for start in range(0, index.size, block):
-            w.writerows(design_rows(s, index[start:start + block], vr)[1])
-
-
-def _csv_text(header: list[str], rows: list[list[str]]) -> str:
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(header)
-    w.writerows(rows)
-    return buf.getvalue()
-
-
 def _versions() -> dict[str, str]:
     out = {"python": sys.version.split()[0]}
     for pkg in ("sea-opt", "jax", "numpy", "matplotlib", "pyarrow", "pymoo"):
@@ -1260,8 +1055,6 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     resume=True continues from it (see docs/scaling.md); it is removed once results are in."""
     t_start = time.perf_counter()
     s = setup(config, path)
-    from . import jobsize
-
     estimate_s, how = time_estimate_s(s)
     jobsize.note_if_long(f"{s.config['study']['name']} ({how})", estimate_s, quiet)
     o = s.config["outputs"]
@@ -1270,31 +1063,23 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         raise ConfigError(f"{path}: outputs.candidates_parquet with {s.space.size} candidates "
                           f"exceeds outputs.candidates_parquet_max = {o['candidates_parquet_max']}")
     vs = s.verify
-    from . import checkpoint
-
-    ck = Checkpointing(path=checkpoint.path_for(out_dir), interval_s=o["checkpoint_interval_s"],
+    ck = Checkpointing(path=ckpt.path_for(out_dir), interval_s=o["checkpoint_interval_s"],
                        resume=resume)
     res = run_sweep(s, quiet=quiet, keep_candidates=want_parquet,
                     collect_feasible=vs.max_candidates if vs is not None else 0, checkpoint=ck)
     t_post = time.perf_counter()
     vr = verify_summary = None
     if vs is not None:
-        from . import verify
-
         cf_front, cf_front_f = res.front_index, res.front_f
-        vr = verify.verify(s, vs, res.feasible_index, cf_front, quiet=quiet)
-        res.front_index, res.front_f = verify.verified_front(s, vr)
-        verify_summary = verify.summary(s, vr, cf_front, res.front_index)
+        vr = verify_stage.verify(s, vs, res.feasible_index, cf_front, quiet=quiet)
+        res.front_index, res.front_f = verify_stage.verified_front(s, vr)
+        verify_summary = verify_stage.summary(s, vr, cf_front, res.front_index)
         res.timings.update(vr.timings)
-    from .progress import Progress
-
     post = Progress(f"{s.config['study']['name']}: post-processing (refine, k_s intervals, "
                     "chosen designs)", quiet=quiet)
     refined = None
     if s.config["refine"]["enabled"]:  # gradient refinement merged into pareto.csv
-        from . import refine
-
-        refined = refine.for_study(s, res.front_index, res.front_f, vr)
+        refined = refine_study.for_study(s, res.front_index, res.front_f, vr)
     t_post = time.perf_counter()  # post_s excludes the time-domain stage (timed above)
     intervals = ks_intervals(s)
     header, _ = design_rows(s, res.front_index[:0], vr)
@@ -1312,15 +1097,9 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         else None
     ideal = front_f.min(axis=0) if front_f.size else None
     nadir = front_f.max(axis=0) if front_f.size else None
-    hv, hv_err = (0.0, 0.0)
-    hv_method = "exact" if len(s.objectives) <= 3 else "Monte-Carlo (seeded)"
-    if front_f.shape[0]:
-        if refined is None:
-            hv, hv_err = pareto.hypervolume(pareto.normalize(front_f, ideal, nadir),
-                                            seed=s.config["study"]["seed"])
-        else:
-            hv, hv_err, hv_method = _merged_hypervolume(
-                pareto.normalize(front_f, ideal, nadir), s.config["study"]["seed"])
+    # One exact dispatch for the grid front and the merged (refined) front alike.
+    hv = quality.normalized_hypervolume(front_f, ideal, nadir) if front_f.shape[0] else 0.0
+    hv_err, hv_method = 0.0, "exact"
     # The refinement block's two hypervolumes keep the sweep front's normalization.
     grid_ideal = res.front_f.min(axis=0) if res.front_f.size else None
     grid_nadir = res.front_f.max(axis=0) if res.front_f.size else None
@@ -1330,18 +1109,18 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     rss_post = _rss()
     with atomic_directory(out_dir, s.config["study"]["name"], "design-sweep") as tmp:
         if refined is None:
-            _write_rows_csv(tmp / "pareto.csv", s, res.front_index, vr=vr)
+            write_rows_csv(tmp / "pareto.csv", s, res.front_index, vr=vr)
         else:
-            refine.write_pareto(tmp / "pareto.csv", s, refined, vr)
+            refine_study.write_pareto(tmp / "pareto.csv", s, refined, vr)
         if vr is not None:
             # The closed-form front's designs the time domain rejected, with the reasons.
             # With [refine], also the refined designs the time domain rejected (column source).
             rej = vr.index[~vr.passed]
             rej = rej[np.isin(rej, cf_front)]
             if refined is None:
-                _write_rows_csv(tmp / "time_domain_rejected.csv", s, rej, vr=vr)
+                write_rows_csv(tmp / "time_domain_rejected.csv", s, rej, vr=vr)
             else:
-                refine.write_rejected(tmp / "time_domain_rejected.csv", s, refined, rej, vr)
+                refine_study.write_rejected(tmp / "time_domain_rejected.csv", s, refined, rej, vr)
         if intervals is not None:
             (tmp / "ks_intervals.csv").write_text(_intervals_csv(intervals, s.rotary),
                                                   encoding="utf-8")
@@ -1349,16 +1128,10 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             _write_parquet(tmp / "candidates.parquet", s, res)
         task_block = task_results = None
         if s.space.task is not None:  # the [task] outputs (sea_opt.task_study)
-            from . import task_study
-
             task_results, task_block = task_study.write(tmp, s, chosen)
         plots = []
         report_traj = (None, [])
         if o["plots"]:
-            from . import report
-            from .plots import study as plots_study
-            from .report import points as report_points
-
             drawing = Progress(f"{s.config['study']['name']}: plots", quiet=quiet)
 
             if refined is None:
@@ -1367,12 +1140,8 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                 plots = plots_study.draw_all(tmp, s, res, intervals, chosen, curves,
                                              front_f=refined.grid_f, refined_f=refined.f)
             if task_results is not None:
-                from .plots import task as plots_task
-
                 plots += plots_task.draw_all(tmp, task_results)
             if vr is not None:
-                from . import verify
-
                 # The chosen designs, and the closed-form knee when the time domain rejected it.
                 shown = _shown_designs(s, vr, chosen, refined)
                 cf_picks = choose(cf_front_f, s.objectives)
@@ -1388,7 +1157,7 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
                 # (report.html shows them on click).
                 extra = res.front_index[:report_points.ROLLOUT_CAP]
                 ec, ev = grid_design_values(s.space, extra)
-                traj_all = verify.design_trajectories(
+                traj_all = verify_stage.design_trajectories(
                     s, vs, np.concatenate([[d.combo for d in shown], ec]).astype(np.int64),
                     np.concatenate([np.array([d.values for d in shown]).reshape(-1, 3), ev]),
                     np.concatenate([[d.key for d in shown], extra]).astype(np.uint32))
@@ -1437,7 +1206,7 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
             "doubtful_parts": s.doubtful or {},
             "ks_intervals": _interval_summary(intervals),
             "plots": plots,
-            "refinement": refined.summary_for(grid_ideal, grid_nadir, s.config["study"]["seed"])
+            "refinement": refined.summary_for(grid_ideal, grid_nadir)
             if refined is not None else "not run: set [refine] enabled = true",
             "time_domain": verify_summary if verify_summary is not None else
             "not run: add a [verify] section to roll out the closed-form-feasible designs",
@@ -1467,8 +1236,6 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
         f"results and plots in {out_dir}/",
     ]
     if nothing is not None:
-        from . import infeasibility
-
         lines[2:2] = infeasibility.lines(nothing)
     if s.doubtful:
         lines.insert(-1, f"doubtful datasheet values in {len(s.doubtful)} swept part(s) "
@@ -1496,8 +1263,6 @@ def _nothing_feasible(s: Setup, res: SweepResult, verify_summary: dict | None,
     """The summary's explanation when the front is empty (None otherwise)."""
     if front_size:
         return None
-    from . import infeasibility
-
     if res.n_feasible and verify_summary is not None:
         return infeasibility.time_domain(verify_summary)
     if res.n_feasible:
@@ -1542,15 +1307,11 @@ def _chosen_entries(s: Setup, chosen: ChosenDesigns, header: list[str], vr,
         return [{"label": lab, "index": int(i), "row": dict(zip(header, next(grid_rows),
                                                                 strict=True))}
                 for lab, i in zip(chosen.labels, chosen.index, strict=True)]
-    from dataclasses import replace
-
-    from . import refine
-
     sel = chosen.refined_row[~chosen.on_grid]
-    sub = replace(refined, combo=refined.combo[sel], values=refined.values[sel],
-                  f=refined.f[sel], verified=None if refined.verified is None
-                  else refine._rows(refined.verified, sel))
-    refined_rows = iter(refine.refined_rows(s, sub, vr))
+    sub = dataclasses.replace(refined, combo=refined.combo[sel], values=refined.values[sel],
+                              f=refined.f[sel], verified=None if refined.verified is None
+                              else refine_study.verify_rows(refined.verified, sel))
+    refined_rows = iter(refine_study.refined_rows(s, sub, vr))
     out = []
     for lab, i in zip(chosen.labels, chosen.index, strict=True):
         source = "grid" if i >= 0 else "refined"
@@ -1594,22 +1355,6 @@ def _shown_designs(s: Setup, vr, chosen: ChosenDesigns, refined) -> list[_Shown]
                          _failing(rv.constraint_names, rv.margins[r]))
         out.append(_Shown(lab, i, int(chosen.combo[q]), chosen.values[q], key, check))
     return out
-
-
-def _merged_hypervolume(Z: np.ndarray, seed: int) -> tuple[float, float, str]:
-    """(hypervolume, standard error, method) of a normalized merged front, which can hold
-    10^4-10^5 rows: exact for up to 3 objectives (pareto.hypervolume, O(n log n)) and for 4
-    while sea_opt.quality.hypervolume_4d's exact slicing allows it; else pareto.hypervolume's
-    seeded Monte-Carlo estimate."""
-    from . import quality
-
-    if Z.shape[1] == 4:
-        try:
-            return quality.hypervolume_4d(Z), 0.0, "exact"
-        except ValueError:
-            pass
-    hv, err = pareto.hypervolume(Z, seed=seed)
-    return hv, err, "exact" if Z.shape[1] <= 3 else "Monte-Carlo (seeded)"
 
 
 def _rss() -> float:

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from .errors import ConfigError
+from .objectives import OBJECTIVES, VERIFY_OBJECTIVES
 from .output_paths import STUDY_NAME_RULE, is_study_name
 from .spring_mass import KINDS as SPRING_KINDS
 from .task_config import TASK_OBJECTIVES, task_keys
@@ -95,18 +96,6 @@ def _names(x) -> bool:
 
 
 NUM = (int, float)
-OBJECTIVES = {
-    "actuator_mass": ("min", "kg", "motor + transmission + spring mass"),
-    "large_force_bandwidth": ("max", "Hz", "large-force bandwidth at F_req (eq 16, B_emf)"),
-    "impedance_max": ("min", "N/m", "max |F_l/x_l| over [0, f_band] (eq 6)"),
-    "stiction_error": ("min", "N", "F_s/(K_p+1) (eq 23)"),
-    "closed_loop_bandwidth": ("max", "Hz", "-3 dB bandwidth of G_cl (eq 5)"),
-    "dynamic_range": ("max", "-", "F_sat over the force resolution k_s x sensor resolution"),
-    "continuous_force": ("max", "N", "continuous motor torque through the transmission"),
-}
-"""Objective name → (sense, unit, meaning). Rotary units: kg m², Hz, N m/rad, N m, -, N m."""
-OBJECTIVES.update(TASK_OBJECTIVES)
-
 COMMON = {
     "study": {
         "name": Key((str,), REQUIRED, is_study_name, STUDY_NAME_RULE,
@@ -117,7 +106,7 @@ COMMON = {
         "actuator": Key((str,), "linear", lambda x: x in ("linear", "rotary"),
                         "'linear' or 'rotary'", "ballscrew (linear) or gearbox (rotary)"),
         "seed": Key((int,), 0, lambda x: x >= 0, "a whole number >= 0",
-                    "seed of the 4-objective Monte-Carlo hypervolume"),
+                    "default seed of the time-domain sensor noise ([verify] seed)"),
     },
     "parts": {
         "motors": Key((str, list), "all", _names, "'all' or a list of motor names",
@@ -134,6 +123,10 @@ COMMON = {
                              "and its peak torque at most the stall torque K_t V/R (R where "
                              "printed), hardware.motor_envelope; unset: the printed no-load "
                              "speed and peak torque"),
+        "plant": Key((str,), "", None, "a path",
+                     "a design file (docs/design-file.md, e.g. written by sea-opt fit "
+                     "--plant-out), relative to the study file: its plant is the one pair "
+                     "swept, in place of motors x transmissions"),
     },
     "gains": {
         "mode": Key((str,), "targets", lambda x: x in ("targets", "grid"),
@@ -324,20 +317,6 @@ ROTARY = {
 
 VERIFY_SCENARIOS = ("step", "sine", "impedance", "stiction")
 """Time-domain checks a [verify] section may run (sea_opt.verify)."""
-
-
-VERIFY_OBJECTIVES = {
-    "rollout_static_error": ("min", "N", "largest |F_d - F_l| on the stiction ramp", "stiction"),
-    "rollout_sine_error": ("min", "-", "|A - A_cmd|/A_cmd of the sine at the operating "
-                           "frequency, saturation on", "sine"),
-    "rollout_sine_held_amplitude": ("max", "N", "largest sine amplitude held without "
-                                    "saturating (eq 12)", "sine"),
-    "rollout_step_overshoot": ("min", "-", "step overshoot, fraction of the step", "step"),
-    "rollout_step_settling_time": ("min", "s", "2 % settling time of the step", "step"),
-    "rollout_impedance": ("min", "N/m", "|F_l|/|x_l| of the imposed-motion test", "impedance"),
-}
-"""Rollout metrics a [verify] section may add to the front's objectives: name → (sense, unit,
-meaning, the scenario that measures it). Rotary units: N m, -, N m, -, s, N m/rad."""
 
 
 def _objective_list(x) -> bool:

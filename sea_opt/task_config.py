@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import ConfigError
+from .task_profile import ProfileSpec, load_profile
 
 TASK_CONSTRAINTS = ("task_peak_torque", "task_voltage", "task_thermal",
                     "task_spring_deflection")
@@ -185,8 +186,6 @@ def drive_fields(cm, box, t: dict, travel_rad: float, path: Path,
 
 def profiles(t: dict, path: Path) -> list:
     """The task's profiles (sea_opt.task_profile.Profile), in SI."""
-    from .task_profile import ProfileSpec, load_profile
-
     spec = ProfileSpec(time_column=t["time_column"], angle_column=t["angle_column"],
                        torque_column=t["torque_column"], torque_sign=t["torque_sign"],
                        velocity_column=t["velocity_column"],

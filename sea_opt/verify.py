@@ -37,10 +37,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import model, pareto, space
+from . import confirm, kernel, model, pareto, space
 from ._types import TWO_PI
+from .coupled import LoadRange, worst_radius
 from .errors import ConfigError
 from .hardware import Plant
+from .objectives import VERIFY_OBJECTIVES
+from .progress import Progress
 from .rollout import (
     CPU_COMPILER_OPTIONS,
     STATUS_DIVERGED,
@@ -230,7 +233,6 @@ def settings(c: dict, path, rotary: bool, req: model.Requirements, lim) -> Verif
 
 def _load_range(c: dict, rotary: bool):
     """[load] → sea_opt.coupled.LoadRange (None without the section)."""
-    from .coupled import LoadRange
 
     ld = c["load"]
     if not ld["present"]:
@@ -285,24 +287,10 @@ def neighbourhood(ds: space.DesignSpace, front_index: np.ndarray, k_steps: int) 
 
 def closed_form(s, index: np.ndarray):
     """(metrics, margins, status, objectives in minimization form, feasible) of flat indices,
-    from the
-    sweep's own compiled kernel (chunk shape reused)."""
-    from .sweep import _batched_kernel
-
-    kernel = _batched_kernel(s.space.shape, s.space.gain_mode == "targets", s.objectives,
-                             s.controller)
-    arrays = space.device_arrays(s.space)
+    from the study's one-design kernel (sea_opt.kernel; the sweep's chunk shape reused)."""
     chunk = min(s.config["outputs"]["chunk_size"], max(s.space.size, 1))
-    out = ([], [], [], [], [])
-    for start in range(0, index.size, chunk):
-        part = np.asarray(index[start:start + chunk], dtype=np.int64)
-        m = part.size
-        padded = np.concatenate([part, np.full(chunk - m, part[0], dtype=np.int64)])
-        res = jax.device_get(kernel(jnp.asarray(padded), arrays, s.req, s.lim,
-                                    s.sensor_resolution))
-        for acc, v in zip(out, res, strict=True):
-            acc.append(np.asarray(v)[:m])
-    return tuple(np.concatenate(v) for v in out)
+    e = kernel.evaluate_indices(s.problem, s.axes, index, chunk)
+    return e.metrics, e.margins, e.status, e.objectives, e.feasible
 
 
 def select(s, vs: VerifySettings, feasible_index: np.ndarray | None,
@@ -357,7 +345,7 @@ def _gains_and_groups(plant: Plant, g1, g2, targets: bool):
     """Gains (eqs 19-20 from (ω_c, ζ_c) targets, or the K_p/K_d grid values), ω_n and B_emf
     of a batch of plants (one-candidate model kernels, vmapped)."""
     def one(p, a, b):
-        gains = model.gains_for(p, a, b) if targets else model.Gains(K_p=a, K_d=b)
+        gains = kernel.design_gains(p, "targets" if targets else "grid", a, b)
         gr = model.groups(p, gains)
         return gains, gr.omega_n, gr.B_emf
 
@@ -585,7 +573,6 @@ def with_coupled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> dict
     """`cols` plus the worst spectral radius over [load] and where it is (sea_opt.coupled)."""
     if vs.load is None or "coupled_radius" in cols:
         return cols
-    from .coupled import worst_radius
 
     c = vs.controller
     r, m_l, k_e = worst_radius(cols, vs.load, c.period_s, c.filter_time_constant_s,
@@ -603,7 +590,6 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
     Returns sea_opt.confirm.merge's state plus "radius" and "timings"."""
     import time
 
-    from . import confirm
 
     t0 = time.perf_counter()
     cols = with_coupled_radius(vs, cols)
@@ -613,7 +599,8 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
 
     def run(rows, state):
         sub = {k: np.asarray(v)[rows] for k, v in cols.items()}
-        conf = confirm.confirm_columns(vs, sub, keys[rows])
+        conf = confirm.confirm_columns(vs, sub, keys[rows], rollout_columns,
+                                       margins_and_metrics)
         return confirm.merge(vs, G_s, met_s, rows, conf, state)
 
     state = run(np.flatnonzero(confirm.needs_confirmation(vs, G_s)), None)
@@ -638,8 +625,6 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
     their metrics, margins and verdicts (quiet=False: a progress line on stderr for the
     screen, sea_opt.progress)."""
     import time
-
-    from .progress import Progress
 
     t0 = time.perf_counter()
     index, mode = select(s, vs, feasible_index, front_index)
@@ -670,8 +655,6 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
 def objective_values(vr: VerifyResult, rows: np.ndarray) -> np.ndarray:
     """The rollout objectives of verified rows (columns in vr.settings.objectives order),
     in minimization form (maximized ones negated); NaN where a metric is undefined."""
-    from .sweep_config import VERIFY_OBJECTIVES
-
     vs = vr.settings
     m = vr.metrics
     cols = []
@@ -745,9 +728,8 @@ def design_trajectories(s, vs: VerifySettings, combo: np.ndarray, values: np.nda
                          values[:, 2])
     # The confirmation's first run (sea_opt.confirm): float64, the reference step, the
     # sensor's quantizer phase drawn from the run's key.
-    from .confirm import reference_keys
 
-    ref_keys = reference_keys(np.asarray(keys, dtype=np.uint32), vs.reference_runs)
+    ref_keys = confirm.reference_keys(np.asarray(keys, dtype=np.uint32), vs.reference_runs)
     ctl = dataclasses.replace(vs.controller, substeps=vs.reference_substeps)
     quantized = vs.sensor.quantization_N > 0 or vs.sensor.deflection_resolution_m > 0
     sensor = dataclasses.replace(vs.sensor, random_quantizer_phase=quantized)
@@ -807,8 +789,6 @@ def _sensor_words(se: Sensor, f: str) -> str:
 
 def summary(s, vr: VerifyResult, cf_front_index: np.ndarray, front_index: np.ndarray) -> dict:
     """The time-domain block of summary.json: what ran, on which designs, what it rejected."""
-    from .sweep_config import VERIFY_OBJECTIVES
-
     anyc, prim = vr.rejected_counts()
     n_rej = int((~vr.passed).sum())
     pos = vr.lookup(cf_front_index)

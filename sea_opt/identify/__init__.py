@@ -7,7 +7,7 @@ consistency) -> report (results, JSON, plant TOML); consistency holds the data c
 """
 
 from .consistency import random_effects, ringing_frequency_hz, sampling_gaps
-from .convex import ConvexStart, _rest_offset, convex_start
+from .convex import ConvexStart, convex_start, rest_offset
 from .fitting import fit, fit_spring
 from .lm import Layout, LMResult, levenberg_marquardt
 from .report import FitResult, LogFit, ParameterEstimate, fit_percent, plant_toml, residual_checks
@@ -17,7 +17,7 @@ from .simulator import Grid, LogArrays, prepare, simulate_batch, simulate_log, s
 __all__ = [
     "EXPERIMENTS", "PARAMETERS", "REPORTED", "UNITS", "ConvexStart", "FitResult",
     "FitSettings", "Grid", "LMResult", "Layout", "LogArrays", "LogFit", "ParameterEstimate",
-    "_rest_offset", "convex_start", "fit", "fit_percent", "fit_spring", "levenberg_marquardt",
+    "rest_offset", "convex_start", "fit", "fit_percent", "fit_spring", "levenberg_marquardt",
     "plant_toml", "prepare", "random_effects", "residual_checks", "ringing_frequency_hz",
     "sampling_gaps", "simulate_batch", "simulate_log", "simulate_logs",
 ]

@@ -33,7 +33,7 @@ def _segment_end(log: StepLog, start: int) -> int:
     return start + int(later[0]) if later.size else log.samples
 
 
-def _levels(log: StepLog, signal: np.ndarray) -> tuple[float, float, float] | None:
+def step_levels(log: StepLog, signal: np.ndarray) -> tuple[float, float, float] | None:
     """(rest mean, rest std, settled mean) of `signal` around the first command change: the
     rest before it, the settled level over the last 30% of the run that follows it."""
     i = first_change(log)
@@ -74,7 +74,7 @@ def sampling_gaps(log: StepLog, before_s: float, after_s: float) -> dict:
 def onset_s(log: StepLog, fraction: float = 0.3) -> float | None:
     """When F_l first crosses `fraction` of its step after the first command change, from the
     logged change [s] (linear interpolation between samples); None without a clear step."""
-    lv = _levels(log, log.F_l)
+    lv = step_levels(log, log.F_l)
     if lv is None:
         return None
     rest, std, settled = lv
@@ -159,7 +159,7 @@ def reference_agreement(log: StepLog, tolerance: float) -> dict | None:
     `tolerance` of the reference step. None without a reference or a clear step."""
     if log.reference is None:
         return None
-    ly, lr = _levels(log, log.F_l), _levels(log, log.reference)
+    ly, lr = step_levels(log, log.F_l), step_levels(log, log.reference)
     if ly is None or lr is None:
         return None
     (rest_y, std_y, set_y), (rest_r, std_r, set_r) = ly, lr

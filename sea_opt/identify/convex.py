@@ -37,7 +37,7 @@ class ConvexStart:
     saturated_samples: int
 
 
-def _rest_offset(log: StepLog) -> float:
+def rest_offset(log: StepLog) -> float:
     """Sensor zero [N]: mean F_l before the command first changes, when the log starts at rest
     with a zero command (otherwise offset and gain cannot be told apart there: 0)."""
     change = np.flatnonzero(log.F_m_cmd != log.F_m_cmd[0])

@@ -21,15 +21,15 @@ import numpy as np
 from ..errors import UserError
 from ..logs import StepLog
 from . import consistency as C
-from .convex import ConvexStart, _rest_offset, convex_start
+from .convex import ConvexStart, convex_start, rest_offset
 from .lm import COLUMNS, Evaluator, Layout, LMResult, levenberg_marquardt
 from .report import (
     FitResult,
     LogFit,
     ParameterEstimate,
-    _steady_ratio,
     fit_percent,
     residual_checks,
+    steady_ratio,
 )
 from .settings import EXPERIMENTS, LOG_SCALED, PARAMETERS, UNITS, FitSettings
 from .simulator import LogArrays, log_normal_equations, prepare, simulate_logs
@@ -316,8 +316,8 @@ def _exclusions(logs: Sequence[StepLog], settings: FitSettings):
             reasons.append(f"disagrees with the reference (step ratio {ref['step_ratio']:.3g}, "
                            f"rest difference {ref['rest_difference']:+.3g})")
         step = _data_step(g)
-        if step is not None and C.offset_check(_rest_offset(g), step)["large"]:
-            reasons.append(f"large rest offset ({_rest_offset(g):+.3g} against a step of "
+        if step is not None and C.offset_check(rest_offset(g), step)["large"]:
+            reasons.append(f"large rest offset ({rest_offset(g):+.3g} against a step of "
                            f"{step:.3g})")
         (out.append((g, reasons)) if reasons else kept.append(g))
     if not kept:
@@ -358,7 +358,7 @@ def fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog] = (),
     f = _Fitter(fit_logs, settings, k_s, progress)
     f.roles = ["validation"] * len(validation_logs) + ["excluded"] * len(excluded)
     all_logs = list(fit_logs) + list(validation_logs) + [g for g, _ in excluded]
-    rest = np.array([_rest_offset(g) for g in fit_logs])
+    rest = np.array([rest_offset(g) for g in fit_logs])
 
     # one padded batch for every log: the fit batch and validation chunks share the compiled
     # programs (n_fit logs per call, same sample and step counts); both programs compile in
@@ -510,7 +510,7 @@ def _parameters(f: _Fitter, layout: Layout, lm: LMResult, stderr_q: np.ndarray,
 
 
 def _data_step(log: StepLog) -> float | None:
-    lv = C._levels(log, log.F_l)
+    lv = C.step_levels(log, log.F_l)
     return None if lv is None else lv[2] - lv[0]
 
 
@@ -572,7 +572,7 @@ def _outcomes(f: _Fitter, all_logs: Sequence[StepLog], cols: np.ndarray, sim: np
         step = step if step is not None else float(np.ptp(raw))
         outcomes.append(LogFit(
             g.file, role, g.samples, fit_percent(g.F_l, y_hat), off, g.t - g.t[0], g.F_m_cmd,
-            g.F_l, y_hat, frac, _steady_ratio(g, y_hat, off), delay_s=delay,
+            g.F_l, y_hat, frac, steady_ratio(g, y_hat, off), delay_s=delay,
             sampling=C.sampling_gaps(g, *_GAP_WINDOW),
             offset_check=C.offset_check(off, step),
             reference=C.reference_agreement(g, f.settings.reference_tolerance),

@@ -23,7 +23,8 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator  # noqa: E402
 
-from ..sweep_config import OBJECTIVES  # noqa: E402
+from ..objectives import OBJECTIVES  # noqa: E402
+from ..report.data import requirement  # noqa: E402
 
 COLORS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b")
 
@@ -55,9 +56,9 @@ def _log_ticks(axis) -> None:
     axis.set_major_formatter(_PLAIN)
     axis.set_minor_locator(LogLocator(base=10, subs=(0.2, 0.5), numticks=12))
 
-    def minor(v, _):  # label 2 and 5 only where the axis spans less than 1.5 decades
+    def minor(v, _):  # label 2 and 5 only where the axis spans less than 2 decades
         lo, hi = sorted(axis.get_view_interval())
-        return f"{v:g}" if lo > 0 and hi / lo < 30 else ""
+        return f"{v:g}" if lo > 0 and hi / lo < 100 else ""
 
     axis.set_minor_formatter(FuncFormatter(minor))
 
@@ -86,7 +87,7 @@ def pareto_figure(path: Path, names, sample_f, sample_ok, front_f, chosen, label
     pairs = [(0, 1)] if k == 2 else [(i, j) for i in range(k) for j in range(i + 1, k)]
     ncol = min(3, len(pairs))
     nrow = int(np.ceil(len(pairs) / ncol))
-    fig, axes = plt.subplots(nrow, ncol, figsize=(5.4 * ncol, 4.3 * nrow + 1.4), squeeze=False)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(5.4 * ncol, 3.9 * nrow + 1.4), squeeze=False)
     ok = np.asarray(sample_ok, dtype=bool)
     span = np.concatenate([S[ok], Fr, C] + ([] if R is None else [R]), axis=0)
     for ax, (i, j) in zip(axes.ravel(), pairs, strict=False):
@@ -274,13 +275,11 @@ def draw_all(out: Path, s, res, intervals, chosen, curves, front_f=None,
     """Every figure of a finished sweep into `out`; returns the file names. `chosen`: a
     sea_opt.sweep.ChosenDesigns; `front_f`: the front's grid designs (default: the sweep's
     front); `refined_f`: with [refine], the merged front's refined designs."""
-    from ..report.data import _requirement
-
     files = []
     labels = design_names(s, chosen)
     name = s.config["study"]["name"]
     verify_cfg = s.config.get("verify") if isinstance(s.config.get("verify"), dict) else None
-    reqs = {n: _requirement(n, s.config["requirements"], verify_cfg) for n in s.objectives}
+    reqs = {n: requirement(n, s.config["requirements"], verify_cfg) for n in s.objectives}
     front_f = res.front_f if front_f is None else front_f
     if refined_f is None:
         size = f"front {res.front_index.size}"

@@ -13,6 +13,7 @@ The report carries:
 from __future__ import annotations
 
 import csv
+import functools
 import importlib.util
 import json
 import math
@@ -56,9 +57,24 @@ def _number(text: str):
     return "nan" if math.isnan(x) else ("inf" if x > 0 else "-inf")
 
 
+@functools.lru_cache(maxsize=8)
+def _read_table_cached(path: Path, mtime_ns: int, size: int) -> tuple[list[str], dict]:
+    return _read_table(path)
+
+
 def read_table(path: Path) -> tuple[list[str], dict[str, list]]:
     """A sea-opt CSV as (header, columns); a column whose every non-empty cell is a number
-    holds JSON numbers (non-finite as strings), else strings."""
+    holds JSON numbers (non-finite as strings), else strings. Read once per file version
+    (the page reads ks_intervals.csv for the chart and the headline); do not mutate."""
+    try:
+        st = path.stat()
+    except FileNotFoundError:
+        raise UserError(f"{path}: missing (not a sea-opt design-sweep results folder?)") \
+            from None
+    return _read_table_cached(path, st.st_mtime_ns, st.st_size)
+
+
+def _read_table(path: Path) -> tuple[list[str], dict[str, list]]:
     try:
         with path.open(encoding="utf-8", newline="") as fh:
             rows = list(csv.reader(fh))
@@ -87,7 +103,7 @@ def objective_column(name: str, header: list[str]) -> str:
     return hits[0]
 
 
-def _requirement(name: str, req: dict, verify: dict | None) -> float | None:
+def requirement(name: str, req: dict, verify: dict | None) -> float | None:
     """The requirement an objective is held to (a line on its axis), None where none."""
     def key(stem):
         for k, v in req.items():
@@ -123,7 +139,7 @@ def _objectives(summary: dict, header: list[str], rotary: bool) -> list[dict]:
             unit = {"kg": "kg", "N/m": "N m/rad", "N": "N m"}.get(unit, unit)
         out.append({"name": n, "column": objective_column(n, header), "sense": sense,
                     "unit": unit, "meaning": meaning, "log": n in LOG_OBJECTIVES,
-                    "requirement": _requirement(n, cfg["requirements"],
+                    "requirement": requirement(n, cfg["requirements"],
                                                 cfg.get("verify") if isinstance(
                                                     cfg.get("verify"), dict) else None)})
     return out

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..rows import grid_evals
 from ..sweep_config import OBJECTIVES
 from .data import CLOUD_CAP, POINTS_FILE
 
@@ -39,8 +40,6 @@ def cloud(s, res) -> dict:
     (res.feasible_index, with [verify]; a deterministic stride down to CLOUD_CAP) with its
     objectives and margins, else the feasible designs of the plot sample; and at most
     CLOUD_CAP infeasible designs of the plot sample. Objectives in natural form."""
-    from ..sweep import evaluate_indices
-
     signs = np.array([1.0 if OBJECTIVES[n][0] == "min" else -1.0 for n in s.objectives])
     ok = np.asarray(res.sample_feasible, dtype=bool)
     f = np.asarray(res.sample_f, dtype=np.float64)
@@ -51,7 +50,8 @@ def cloud(s, res) -> dict:
     g = None
     if fi is not None and fi.size:
         feas_index = _stride(np.asarray(fi, dtype=np.int64), CLOUD_CAP)
-        _, g, _, feas_f = evaluate_indices(s, feas_index, with_objectives=True)
+        e = grid_evals(s, feas_index)
+        g, feas_f = e.margins, e.objectives
         source = (f"all {fi.size} feasible designs" if feas_index.size == fi.size else
                   f"{feas_index.size} of the {fi.size} feasible designs (every "
                   f"{int(np.ceil(fi.size / CLOUD_CAP))}th)")

@@ -9,7 +9,8 @@ screening step:
 
 1. screen: every design once, float32, `verify.substeps` sub-steps per control period;
 2. confirm: every design the screen rejects, every one whose screened margin lies within
-   `verify.screen_band` of its limit (g > −band, g = value/limit − 1), every passing design
+   `verify.screen_band` of its limit (g > −band, g = value/limit − 1; the exact spectral-radius
+   margins need only 1e-4 of clearance), every passing design
    when rollout objectives order the front, and every design of the verified front, again in
    float64 at `verify.reference_substeps` (fixed, independent of verify.substeps), over
    `verify.reference_runs` runs that differ only in their sensor draw: the quantizer's phase
@@ -101,10 +102,23 @@ def confirm_columns(vs, cols: dict[str, np.ndarray], keys: np.ndarray, rollout_c
             "static_error_spread": spread}
 
 
+EXACT_MARGINS = ("rollout_sampled_stability", "coupled_stability")
+"""Margins the screen computes without time stepping (spectral radii of the linear sampled
+loop: the same at any sub-step count); only their float32 rounding separates screen and
+confirmation, so they need only EXACT_MARGIN_BAND of clearance."""
+
+EXACT_MARGIN_BAND = 1e-4
+"""Clearance [-] an exact margin needs to skip confirmation: far above float32's rounding of a
+spectral radius near 1 (about 1e-6 after the repeated squarings), far below any limit's scale."""
+
+
 def needs_confirmation(vs, G_screen: np.ndarray) -> np.ndarray:
     """Rows the screen does not put clearly inside every limit: a failing or NaN margin, a
-    margin above −screen_band, or (with rollout objectives) any passing design."""
-    clear = np.all(G_screen <= -vs.screen_band, axis=1)
+    time-stepped margin above −screen_band or an exact one (EXACT_MARGINS) above
+    −EXACT_MARGIN_BAND, or (with rollout objectives) any passing design."""
+    band = np.array([EXACT_MARGIN_BAND if n in EXACT_MARGINS else vs.screen_band
+                     for n in vs.constraint_names])
+    clear = np.all(G_screen <= -band, axis=1)
     need = ~clear
     if vs.objectives:
         need |= np.all(G_screen <= 0, axis=1)

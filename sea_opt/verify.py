@@ -831,7 +831,8 @@ def _confirmation_summary(vr: VerifyResult) -> dict:
     if vr.confirmed is None:
         return {}
     err = {n: float(x) for n, x in zip(vr.constraint_names, vr.screen_error_max, strict=True)}
-    over = [n for n, x in err.items() if x > vs.screen_band]
+    over = [n for n, x in err.items()
+            if x > (confirm.EXACT_MARGIN_BAND if n in confirm.EXACT_MARGINS else vs.screen_band)]
     marg = vr.marginal.any(axis=1) if vr.marginal is not None else np.zeros(vr.index.size, bool)
     return {
         "confirmed": int(vr.confirmed.sum()), "screened_only": int((~vr.confirmed).sum()),
@@ -847,7 +848,8 @@ def _confirmation_summary(vr: VerifyResult) -> dict:
                  f"({vs.reference_substeps} sub-steps per period, mean of "
                  f"{vs.reference_runs} runs over the sensor quantizer phase and noise) except "
                  "for designs the float32 screen put clearly inside every limit (margin below "
-                 f"-{vs.screen_band:g}); marginal: a margin within two standard errors of 0"
+                 f"-{vs.screen_band:g}, or -{confirm.EXACT_MARGIN_BAND:g} for the exact "
+                 "spectral-radius margins); marginal: a margin within two standard errors of 0"
                  + ("" if not over else "; WARNING: the screen's margin error exceeded the "
                     "band for " + ", ".join(over) + ": a screened-only design may be misjudged")),
     }

@@ -73,3 +73,21 @@ def test_confirmed_static_error_within_its_band_of_a_finer_reference(near_limit)
     # The deterministic step overshoot converges: within 1 % of the step amplitude's scale.
     np.testing.assert_allclose(a["met"]["step_overshoot"], b["met"]["step_overshoot"],
                                atol=0.01)
+
+
+def test_exact_margins_need_only_their_rounding_band():
+    """A spectral-radius margin is the same at any sub-step count, so a design that is
+    clearly inside every time-stepped limit is not re-run for a radius 1e-3 below 1, but is
+    for one within 1e-4 (float32's rounding of the radius is about 1e-6)."""
+    from sea_opt import confirm
+
+    names = ("rollout_step_overshoot", "rollout_sampled_stability", "coupled_stability")
+    vs = dataclasses.make_dataclass("VS", ["constraint_names", "screen_band", "objectives"])(
+        names, 0.5, ())
+    G = np.array([[-0.9, -1e-3, -0.2],     # clear: exact margins beyond 1e-4
+                  [-0.9, -5e-5, -0.2],     # sampled radius within 1e-4 of 1: confirm
+                  [-0.9, -1e-3, -5e-5],    # coupled radius within 1e-4 of 1: confirm
+                  [-0.4, -0.9, -0.9],      # overshoot within the 0.5 band: confirm
+                  [-0.9, 0.01, -0.9]])     # failing: confirm
+    np.testing.assert_array_equal(confirm.needs_confirmation(vs, G),
+                                  [False, True, True, True, True])

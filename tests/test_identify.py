@@ -2,6 +2,8 @@
 tight tolerances, sharp Coulomb friction, saturation, delay, gain, offsets, noise and
 quantization, irregular sampling) are fitted, and the fit must recover the truth."""
 
+import tomllib
+
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -90,8 +92,9 @@ def test_round_trip_recovers_the_plant(trajectories):
     g = result.logs[2]
     assert g.fit_percent == pytest.approx(fit_percent(g.measured, g.simulated), abs=1e-12)
     assert g.fit_percent > 95.0
-    toml = plant_toml(result)
-    assert "F_sat_N = " in toml and "V_sat_m_per_s = " in toml and "units" not in toml
+    design = tomllib.loads(plant_toml(result))  # the design file (docs/design-file.md)
+    assert "F_sat_N" in design["plant"] and "V_sat_m_per_s" in design["plant"]
+    assert design["design"]["units"] == "linear" and "bounds" not in design
 
 
 def test_confidence_intervals_cover_the_truth(trajectories):
@@ -132,8 +135,11 @@ def test_unsaturated_logs_leave_F_sat_and_V_sat_unidentified(trajectories):
     assert result.diagnostics["saturation_probe"].startswith("no saturation")
     d = result.to_dict()["parameters"]["F_sat"]
     assert d["identifiable"] is False and "value" not in d and "lower_bound" in d
-    toml = plant_toml(result)
-    assert "\nF_sat_N =" not in toml and "# F_sat_N not identifiable" in toml
+    text = plant_toml(result)
+    design = tomllib.loads(text)
+    # absent from [plant], its bound in [bounds], and said so in a comment
+    assert "F_sat_N" not in design["plant"] and "F_sat_N_min" in design["bounds"]
+    assert "# F_sat not identifiable" in text
     # m_m still comes out of the unsaturated steps (the 2% target)
     assert abs(result.parameters["m_m"].value - TRUTH.m_m) / TRUTH.m_m < 0.02
 

@@ -28,6 +28,7 @@ depend on which other designs are verified. Units: SI inside (N, m, s; rotary N 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from functools import partial
@@ -36,8 +37,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import kernel, model, pareto, space
+from . import confirm, kernel, model, pareto, space
 from ._types import TWO_PI
+from .coupled import LoadRange, worst_radius
 from .errors import ConfigError
 from .hardware import Plant
 from .objectives import VERIFY_OBJECTIVES
@@ -67,7 +69,9 @@ CONSTRAINTS_BY_SCENARIO = {
 METRIC_COLUMNS = ("sampled_radius", "step_overshoot", "step_rise_time_s", "step_settling_time_s",
                   "sine_amplitude", "sine_saturation_ratio", "sine_held_amplitude",
                   "sine_lfb_closed_form", "static_error", "static_error_closed_form",
-                  "impedance", "status")
+                  "static_error_spread", "impedance", "coupled_radius",
+                  "coupled_worst_load_mass", "coupled_worst_stiffness",
+                  "impedance_passive", "status")
 """Per-design rollout metrics (force in N or N m; impedance in N/m or N m/rad)."""
 
 
@@ -96,10 +100,20 @@ class VerifySettings:
     objectives: tuple[str, ...] = ()
     """Rollout metrics (sweep_config.VERIFY_OBJECTIVES) added to the verified front's
     objectives."""
+    reference_substeps: int = 32
+    """Sub-steps per control period of the float64 confirmation (sea_opt.confirm)."""
+    reference_runs: int = 8
+    """Confirmation runs per design (sensor quantizer phase and noise drawn per run)."""
+    screen_band: float = 0.5
+    """A screened margin above −screen_band sends the design to confirmation."""
+    motor_envelope: str = "four_quadrant"
+    """sea_opt.rollout.Limits.motor_envelope of every rollout."""
+    load: object = None
+    """sea_opt.coupled.LoadRange of [load] (coupled_stability), or None."""
 
     @property
     def constraint_names(self) -> tuple[str, ...]:
-        out = ["rollout_sampled_stability"]
+        out = ["rollout_sampled_stability"] + (["coupled_stability"] if self.load else [])
         for sc in ("step", "sine", "stiction", "impedance"):
             if sc in self.scenarios:
                 out += CONSTRAINTS_BY_SCENARIO[sc]
@@ -110,8 +124,13 @@ class VerifySettings:
         c, f, se = self.controller, self.friction, self.sensor
         return {"sample_rate_hz": c.sample_rate_hz, "delay_samples": c.delay_samples,
                 "derivative_cutoff_hz": c.derivative_cutoff_hz, "substeps": c.substeps,
+                "reference_substeps": self.reference_substeps,
+                "reference_runs": self.reference_runs, "screen_band": self.screen_band,
+                "motor_envelope": self.motor_envelope,
                 "stiction": float(f.stiction_N), "coulomb": float(f.coulomb_N),
                 "noise_std": se.noise_std_N, "quantization": se.quantization_N,
+                "deflection_resolution_SI": se.deflection_resolution_m,
+                "deflection_noise_std_SI": se.deflection_noise_std_m,
                 "seed": self.seed, "scenarios": list(self.scenarios),
                 "step_amplitude": self.step.amplitude_N, "step_horizon_s": self.step.horizon_s,
                 "sine_amplitude": self.sine.amplitude_N,
@@ -159,7 +178,7 @@ def settings(c: dict, path, rotary: bool, req: model.Requirements, lim) -> Verif
     if coulomb > stiction:
         fail(f"coulomb_{f}", f"({coulomb:g}) must not exceed verify.stiction_{f} "
              f"({stiction:g}): breakaway is at least the kinetic friction")
-    sensor = Sensor(noise_std_N=v[f"noise_std_{f}"], quantization_N=v[f"quantization_{f}"])
+    sensor = _sensor(c, rotary, v, f)
     F_req = float(req.force_required)
     f_o = float(lim.omega_o) / TWO_PI
     T = controller.period_s
@@ -206,7 +225,41 @@ def settings(c: dict, path, rotary: bool, req: model.Requirements, lim) -> Verif
         step_settling_time_max_s=v["step_settling_time_max_s"],
         sine_amplitude_error_max=v["sine_amplitude_error_max"],
         static_error_max=float(lim.stiction_error_max), impedance_max=float(lim.impedance_max),
-        spring_travel=float(lim.travel), objectives=tuple(v["objectives"]))
+        spring_travel=float(lim.travel), objectives=tuple(v["objectives"]),
+        reference_substeps=v["reference_substeps"], reference_runs=v["reference_runs"],
+        screen_band=float(v["screen_band"]), motor_envelope=v["motor_envelope"],
+        load=_load_range(c, rotary))
+
+
+def _load_range(c: dict, rotary: bool):
+    """[load] → sea_opt.coupled.LoadRange (None without the section)."""
+
+    ld = c["load"]
+    if not ld["present"]:
+        return None
+    m, k, b = ("kg_m2", "N_m_per_rad", "N_m_s_per_rad") if rotary else ("kg", "N_per_m",
+                                                                          "N_s_per_m")
+    return LoadRange(mass=(ld[f"mass_min_{m}"], ld[f"mass_max_{m}"]),
+                     mass_count=ld["mass_count"],
+                     stiffness=(ld[f"stiffness_min_{k}"], ld[f"stiffness_max_{k}"]),
+                     stiffness_count=ld["stiffness_count"],
+                     damping=tuple(float(x) for x in ld[f"damping_{b}"]))
+
+
+def _sensor(c: dict, rotary: bool, v: dict, f: str) -> Sensor:
+    """The rollouts' sensor: the study's [sensor] (a deflection sensor reads k_s × a
+    quantized, noisy deflection: quantum and noise per design) or, without it, the
+    verify.quantization / noise_std keys (a load cell)."""
+    sn = c["sensor"]
+    if not sn["present"]:
+        return Sensor(noise_std_N=v[f"noise_std_{f}"], quantization_N=v[f"quantization_{f}"])
+    if sn["kind"] == "load_cell":
+        return Sensor(noise_std_N=sn[f"force_noise_std_{f}"],
+                      quantization_N=sn[f"force_resolution_{f}"])
+    to_si = math.radians if rotary else (lambda mm: mm * 1e-3)
+    x = "deg" if rotary else "mm"
+    return Sensor(deflection_resolution_m=to_si(sn[f"resolution_{x}"]),
+                  deflection_noise_std_m=to_si(sn[f"noise_std_{x}"]))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -349,6 +402,13 @@ class VerifyResult:
     passed: np.ndarray
     settings: VerifySettings
     timings: dict[str, float]
+    confirmed: np.ndarray | None = None
+    """Per row: the metrics and verdict are the float64 confirmation's (sea_opt.confirm);
+    False: the screen's (a design it put clearly inside every limit)."""
+    marginal: np.ndarray | None = None
+    """(rows × margins) True where a confirmed margin lies within two standard errors of 0."""
+    screen_error_max: np.ndarray | None = None
+    """Per margin: largest |g_screen − g_confirmed| over the confirmed designs."""
     noise_keys: np.ndarray | None = None
     """Sensor-noise key of each row (noise seeded by fold_in(seed, key)); None: the flat
     grid indices `index` are the keys (grid designs). Off-grid designs carry theirs here."""
@@ -384,19 +444,24 @@ def run_rollouts(s, vs: VerifySettings, index: np.ndarray, keep_trajectory: bool
 
 
 def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
-                    keep_trajectory: bool = False, progress=None):
-    """The [verify] scenarios of designs given as `plant_columns` (float32 rollouts in padded
+                    keep_trajectory: bool = False, progress=None, *,
+                    controller: Controller | None = None, dtype=np.float32,
+                    scenarios: tuple[str, ...] | None = None, sensor: Sensor | None = None):
+    """The [verify] scenarios of designs given as `plant_columns` (rollouts in `dtype`, padded
     batches of vs.chunk_size; design i's sensor noise seeded by fold_in(seed, keys[i])).
+    `controller`, `scenarios` and `sensor` default to the settings' own.
     progress: a sea_opt.progress.Progress told of each batch (designs x scenarios), or None.
 
     Returns (dict scenario → metric name → array, spectral radius, trajectories)."""
-    f32 = np.float32
-    plant = Plant(**{k: np.asarray(cols[k], f32) for k in ("m_m", "b_m", "k_s", "F_sat",
-                                                            "V_sat")})
-    gains = model.Gains(K_p=np.asarray(cols["K_p"], f32), K_d=np.asarray(cols["K_d"], f32))
+    controller = controller or vs.controller
+    sensor = sensor or vs.sensor
+    plant = Plant(**{k: np.asarray(cols[k], dtype) for k in ("m_m", "b_m", "k_s", "F_sat",
+                                                              "V_sat")})
+    gains = model.Gains(K_p=np.asarray(cols["K_p"], dtype), K_d=np.asarray(cols["K_d"], dtype))
     n = keys.size
     chunk = n if keep_trajectory else min(vs.chunk_size, max(n, 1))
-    limits = Limits(saturation=True, spring_travel_m=jnp.asarray(f32(vs.spring_travel)))
+    limits = Limits(saturation=True, spring_travel_m=jnp.asarray(dtype(vs.spring_travel)),
+                    motor_envelope=vs.motor_envelope)
     out: dict[str, dict] = {}
     trajs: dict[str, object] = {}
     radius = []
@@ -407,12 +472,12 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
         p = jax.tree_util.tree_map(lambda x, sl=sl: x[sl], plant)  # numpy: no device ops
         g = jax.tree_util.tree_map(lambda x, sl=sl: x[sl], gains)
         batches.append((m, p, g, keys[sl]))
-        radius.append(np.asarray(_radius(p, g, vs.controller))[:m])
-    for name in vs.scenarios:
+        radius.append(np.asarray(_radius(p, g, controller))[:m])
+    for name in (vs.scenarios if scenarios is None else scenarios):
         parts = []
         for m, p, g, k in batches:
-            met, traj = _rollouts(p, g, k, vs.seed, _scenario(vs, name), vs.controller,
-                                  _friction(vs, name), vs.sensor, limits,
+            met, traj = _rollouts(p, g, k, vs.seed, _scenario(vs, name), controller,
+                                  _friction(vs, name), sensor, limits,
                                   keep_trajectory=keep_trajectory)
             met = jax.device_get(met)
             parts.append({f: np.asarray(getattr(met, f))[:m] for f in
@@ -424,7 +489,7 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
         if parts:
             out[name] = {f: np.concatenate([q[f] for q in parts]) for f in parts[0]}
         else:  # no design to roll out (nothing feasible): empty columns, same names
-            out[name] = {f: np.empty(0, dtype=np.float32) for f in _ROLLOUT_FIELDS}
+            out[name] = {f: np.empty(0, dtype=dtype) for f in _ROLLOUT_FIELDS}
             out[name]["status"] = np.empty(0, dtype=np.int32)
             out[name]["spring_limit_hit"] = np.empty(0, dtype=bool)
     return out, np.concatenate(radius) if radius else np.empty(0), trajs
@@ -463,6 +528,13 @@ def margins_and_metrics(vs: VerifySettings, roll: dict, radius: np.ndarray, cols
     met = {"sampled_radius": radius, "status": status}
     for k in METRIC_COLUMNS:
         met.setdefault(k, nan)
+    # Continuous-time passivity of Z (eq 6): Re Z(jω) ≥ 0 for all ω iff b_m ≥ 0, K_d ≥ 0.
+    met["impedance_passive"] = ((cols["K_d"] >= 0) & (cols["b_m"] >= 0)).astype(float)
+    if vs.load is not None:
+        met["coupled_radius"] = cols["coupled_radius"]
+        met["coupled_worst_load_mass"] = cols["coupled_worst_load_mass"]
+        met["coupled_worst_stiffness"] = cols["coupled_worst_stiffness"]
+        g["coupled_stability"] = cols["coupled_radius"] - 1.0
     # Closed-form predictions of the same quantities (float64 from the closed-form kernel).
     w_sine = TWO_PI * vs.sine.frequency_hz
     met["sine_lfb_closed_form"] = cols["F_sat"] * np.asarray(
@@ -497,24 +569,87 @@ def margins_and_metrics(vs: VerifySettings, roll: dict, radius: np.ndarray, cols
     return G, met
 
 
+def with_coupled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> dict:
+    """`cols` plus the worst spectral radius over [load] and where it is (sea_opt.coupled)."""
+    if vs.load is None or "coupled_radius" in cols:
+        return cols
+
+    c = vs.controller
+    r, m_l, k_e = worst_radius(cols, vs.load, c.period_s, c.filter_time_constant_s,
+                               c.delay_samples)
+    return dict(cols, coupled_radius=r, coupled_worst_load_mass=m_l,
+                coupled_worst_stiffness=k_e)
+
+
+def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
+                       front_rows=None, progress=None) -> dict:
+    """Screen designs (float32, vs.controller.substeps), confirm those near or past a limit
+    (sea_opt.confirm), then confirm `front_rows(G, metrics, passed)` (rows of the front the
+    merged result gives) until the front holds confirmed designs only.
+
+    Returns sea_opt.confirm.merge's state plus "radius" and "timings"."""
+    import time
+
+
+    t0 = time.perf_counter()
+    cols = with_coupled_radius(vs, cols)
+    roll, radius, _ = rollout_columns(vs, cols, keys, progress=progress)
+    G_s, met_s = margins_and_metrics(vs, roll, radius, cols)
+    t1 = time.perf_counter()
+
+    def run(rows, state):
+        sub = {k: np.asarray(v)[rows] for k, v in cols.items()}
+        conf = confirm.confirm_columns(vs, sub, keys[rows], rollout_columns,
+                                       margins_and_metrics)
+        return confirm.merge(vs, G_s, met_s, rows, conf, state)
+
+    state = run(np.flatnonzero(confirm.needs_confirmation(vs, G_s)), None)
+    for _ in range(G_s.shape[0] + 1):
+        if front_rows is None:
+            break
+        passed = np.all(state["G"] <= 0, axis=1)
+        rows = np.asarray(front_rows(state["G"], state["met"], passed), dtype=np.int64)
+        rows = rows[~state["confirmed"][rows]]
+        if rows.size == 0:
+            break
+        state = run(rows, state)
+    state["timings"] = {"verify_screen_s": t1 - t0,
+                        "verify_confirm_s": time.perf_counter() - t1}
+    state["radius"] = radius
+    return state
+
+
 def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
            front_index: np.ndarray, quiet: bool = True) -> VerifyResult:
-    """Select the designs, roll them out, and return their metrics, margins and verdicts
-    (quiet=False: a progress line on stderr, sea_opt.progress)."""
+    """Select the designs, screen and confirm their rollouts (sea_opt.confirm), and return
+    their metrics, margins and verdicts (quiet=False: a progress line on stderr for the
+    screen, sea_opt.progress)."""
     import time
 
     t0 = time.perf_counter()
     index, mode = select(s, vs, feasible_index, front_index)
     t1 = time.perf_counter()
+    cols = _plants(s, index)
+    keys = np.asarray(index, dtype=np.int64).astype(np.uint32)
+
+    def front_rows(G, met, passed):
+        vr = VerifyResult(mode=mode, index=index, metrics=met, margins=G,
+                          constraint_names=vs.constraint_names, passed=passed, settings=vs,
+                          timings={})
+        front, _ = verified_front(s, vr)
+        return vr.lookup(front)
+
     with Progress(f"{s.config['study']['name']}: time domain", total=index.size *
                   len(vs.scenarios), unit="rollouts", quiet=quiet) as bar:
-        roll, radius, cols, _ = run_rollouts(s, vs, index, progress=bar)
-    G, met = margins_and_metrics(vs, roll, radius, cols)
-    passed = np.all(G <= 0, axis=1)
+        st = screen_and_confirm(vs, cols, keys, front_rows, progress=bar)
+    G = st["G"]
     t2 = time.perf_counter()
-    return VerifyResult(mode=mode, index=index, metrics=met, margins=G,
-                        constraint_names=vs.constraint_names, passed=passed, settings=vs,
-                        timings={"verify_select_s": t1 - t0, "verify_rollouts_s": t2 - t1})
+    return VerifyResult(mode=mode, index=index, metrics=st["met"], margins=G,
+                        constraint_names=vs.constraint_names, passed=np.all(G <= 0, axis=1),
+                        settings=vs, confirmed=st["confirmed"], marginal=st["marginal"],
+                        screen_error_max=st["screen_error_max"],
+                        timings={"verify_select_s": t1 - t0, "verify_rollouts_s": t2 - t1,
+                                 **st["timings"]})
 
 
 def objective_values(vr: VerifyResult, rows: np.ndarray) -> np.ndarray:
@@ -581,7 +716,9 @@ def design_trajectories(s, vs: VerifySettings, combo: np.ndarray, values: np.nda
     N m/rad], g1, g2) in the study's gain mode, SI) for every scenario (numpy arrays, batch
     first), plus the designs' F_sat and V_sat for drawing the saturation limit, the
     sampled-loop spectral radius and (`rollout_metrics`) the rollout metrics of these runs.
-    Design i's sensor noise is seeded by fold_in(seed, keys[i]): pass the key its verdict
+    The run drawn is the first of the designs' float64 confirmation runs (sea_opt.confirm;
+    its verdict is the mean over verify.reference_runs such runs).
+    Design i's sensor noise is seeded from keys[i]: pass the key its verdict
     was computed with (`VerifyResult.noise_keys`, or the flat index of a grid design) so
     that the trajectory drawn is the one judged."""
     if np.asarray(combo).size == 0:
@@ -589,8 +726,16 @@ def design_trajectories(s, vs: VerifySettings, combo: np.ndarray, values: np.nda
     values = np.asarray(values, dtype=np.float64)
     cols = plant_columns(s, np.asarray(combo, dtype=np.int64), values[:, 0], values[:, 1],
                          values[:, 2])
-    roll, radius, trajs = rollout_columns(vs, cols, np.asarray(keys, dtype=np.uint32),
-                                          keep_trajectory=True)
+    # The confirmation's first run (sea_opt.confirm): float64, the reference step, the
+    # sensor's quantizer phase drawn from the run's key.
+
+    ref_keys = confirm.reference_keys(np.asarray(keys, dtype=np.uint32), vs.reference_runs)
+    ctl = dataclasses.replace(vs.controller, substeps=vs.reference_substeps)
+    quantized = vs.sensor.quantization_N > 0 or vs.sensor.deflection_resolution_m > 0
+    sensor = dataclasses.replace(vs.sensor, random_quantizer_phase=quantized)
+    roll, radius, trajs = rollout_columns(vs, cols, ref_keys[::vs.reference_runs],
+                                          keep_trajectory=True, controller=ctl,
+                                          dtype=np.float64, sensor=sensor)
     out = {name: {k: np.asarray(getattr(t, k)) for k in t.__dataclass_fields__}
            for name, t in trajs.items()}
     out["F_sat"] = cols["F_sat"]
@@ -612,6 +757,10 @@ def reasons(vs: VerifySettings, rotary: bool) -> dict[str, str]:
                           if math.isfinite(c.derivative_cutoff_hz) else "")
             + " (a discrete pole |z| >= 1; the continuous gains of eqs 19-20 do not hold "
             "once the controller samples), or a rollout diverged"),
+        "coupled_stability": (
+            "the sampled loop goes unstable against a load in [load] (load mass on the "
+            "spring's output, environment stiffness and damping; exact discrete eigenvalues "
+            "of actuator + load, sea_opt.coupled)"),
         "rollout_step_overshoot": f"step of {vs.step.amplitude_N:g} {f} overshoots more than "
                                   f"{lim[0]:g} (saturation and friction on)",
         "rollout_step_settling": f"step of {vs.step.amplitude_N:g} {f} not within 2 % after "
@@ -623,13 +772,19 @@ def reasons(vs: VerifySettings, rotary: bool) -> dict[str, str]:
         "rollout_static_error": (
             f"largest force error on a {vs.stiction.rate_N_per_s:g} {f}/s ramp exceeds "
             f"{vs.static_error_max:g} {f}: stiction {float(vs.friction.stiction_N):g} {f} "
-            f"gives about F_s/(K_p+1) (eq 23) and the sensor's "
-            f"{vs.sensor.quantization_N:g} {f} quantization and {vs.sensor.noise_std_N:g} {f} "
-            "noise add to it"),
+            f"gives about F_s/(K_p+1) (eq 23) and the sensor's " + _sensor_words(vs.sensor, f)
+            + " add to it"),
         "rollout_impedance": (
             f"measured |F_l/x_l| at {vs.impedance.frequency_hz:g} Hz exceeds {vs.impedance_max:g} "
             "(stiction holds the motor still for small motions, so the load feels k_s)"),
     }
+
+
+def _sensor_words(se: Sensor, f: str) -> str:
+    if se.deflection_resolution_m > 0 or se.deflection_noise_std_m > 0:
+        return (f"k_s x {se.deflection_resolution_m:g} quantization and k_s x "
+                f"{se.deflection_noise_std_m:g} noise (deflection sensor, SI)")
+    return f"{se.quantization_N:g} {f} quantization and {se.noise_std_N:g} {f} noise"
 
 
 def summary(s, vr: VerifyResult, cf_front_index: np.ndarray, front_index: np.ndarray) -> dict:
@@ -665,5 +820,34 @@ def summary(s, vr: VerifyResult, cf_front_index: np.ndarray, front_index: np.nda
                           "together (hypervolume: over objectives.names)")
                        + ("" if vr.mode == "all" else
                           "; in neighbourhood mode it is the front of the verified designs only")),
+        "confirmation": _confirmation_summary(vr),
         "timings": vr.timings,
+    }
+
+
+def _confirmation_summary(vr: VerifyResult) -> dict:
+    """How the reported verdicts were confirmed (sea_opt.confirm) and what the screen missed."""
+    vs = vr.settings
+    if vr.confirmed is None:
+        return {}
+    err = {n: float(x) for n, x in zip(vr.constraint_names, vr.screen_error_max, strict=True)}
+    over = [n for n, x in err.items() if x > vs.screen_band]
+    marg = vr.marginal.any(axis=1) if vr.marginal is not None else np.zeros(vr.index.size, bool)
+    return {
+        "confirmed": int(vr.confirmed.sum()), "screened_only": int((~vr.confirmed).sum()),
+        "marginal": int(marg.sum()),
+        "marginal_passed": int((marg & vr.passed).sum()),
+        "marginal_by_margin": {n: int(vr.marginal[:, j].sum())
+                               for j, n in enumerate(vr.constraint_names)
+                               if vr.marginal is not None and vr.marginal[:, j].any()},
+        "screen_margin_error_max": err,
+        "screen_band": vs.screen_band,
+        "screen_band_holds": not over or int((~vr.confirmed).sum()) == 0,
+        "note": ("every reported metric and verdict is the float64 confirmation's "
+                 f"({vs.reference_substeps} sub-steps per period, mean of "
+                 f"{vs.reference_runs} runs over the sensor quantizer phase and noise) except "
+                 "for designs the float32 screen put clearly inside every limit (margin below "
+                 f"-{vs.screen_band:g}); marginal: a margin within two standard errors of 0"
+                 + ("" if not over else "; WARNING: the screen's margin error exceeded the "
+                    "band for " + ", ".join(over) + ": a screened-only design may be misjudged")),
     }

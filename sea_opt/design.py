@@ -278,13 +278,20 @@ def read_design_file(path: str | Path) -> tuple[Design, dict[str, str]]:
     return parse_design(data, p)
 
 
+EFFECTIVE_STIFFNESS = {"linear": "k_effective_N_per_m", "rotary": "k_effective_N_m_per_rad"}
+"""pareto.csv's plant stiffness: the spring in series with the transmission's compliance. Where
+a unit-named file has it, it (not the spring's own k_s) is the plant's k_s."""
+
+
 GAIN_COLUMNS = ("K_p", "K_d_s")
 """pareto.csv's actual gains (whatever the study's gain mode)."""
 
 
 def design_from_csv_row(path: str | Path, row: int) -> Design:
     """The design on data row `row` (1 = the first row under the header) of a pareto.csv or
-    any CSV with the unit-named plant columns (linear or rotary) and K_p, K_d_s."""
+    any CSV with the unit-named plant columns (linear or rotary) and K_p, K_d_s. Where the file
+    has k_effective (pareto.csv: the spring in series with the transmission's compliance),
+    that is the plant's k_s."""
     p = Path(path)
     header, rows = read_csv_table(p)
     units = "rotary" if PLANT_KEYS["rotary"]["k_s"] in header else "linear"
@@ -308,6 +315,13 @@ def design_from_csv_row(path: str | Path, row: int) -> Design:
             raise UserError(f"{p}: row {row}, column {c!r}: expected a finite number, got "
                             f"{cells.get(c)!r}")
     pk = PLANT_KEYS[units]
+    effective = EFFECTIVE_STIFFNESS[units]
+    if effective in header:  # the plant's stiffness: the spring in series with the transmission
+        try:
+            vals[pk["k_s"]] = float(cells.get(effective, ""))
+        except ValueError:
+            raise UserError(f"{p}: row {row}, column {effective!r}: expected a number, got "
+                            f"{cells.get(effective, '')!r}") from None
     return Design(**{f: vals[pk[f]] for f in PLANT_FIELDS}, K_p=vals["K_p"],
                   K_d=vals["K_d_s"], rotary=units == "rotary",
                   motor=cells.get("motor", ""), transmission=cells.get("transmission", ""),

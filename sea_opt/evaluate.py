@@ -17,6 +17,7 @@ import numpy as np
 from . import model
 from ._types import TWO_PI, Array
 from .batching import chunked_map
+from .design import EFFECTIVE_STIFFNESS
 from .errors import UserError
 from .hardware import Plant
 from .io import atomic_file, csv_text, format_floats, parse_float_cells, read_csv_columns
@@ -163,11 +164,14 @@ def evaluate_csv(in_path: str | os.PathLike, out_path: str | os.PathLike,
 
 def input_columns(header: list[str], path) -> tuple[dict[str, str], bool]:
     """Which column holds each input (INPUT_COLUMNS, or their unit-named forms, linear or
-    rotary: a pareto.csv reads as is) and whether the units are rotary."""
+    rotary: a pareto.csv reads as is, its plant stiffness from `EFFECTIVE_STIFFNESS`) and
+    whether the units are rotary."""
     for kind in ("plain", "linear", "rotary"):
         cols = dict(zip(INPUT_COLUMNS, INPUT_COLUMNS, strict=True)) if kind == "plain" \
             else UNIT_NAMED[kind]
         if all(c in header for c in cols.values()):
+            if kind != "plain" and EFFECTIVE_STIFFNESS[kind] in header:
+                cols = {**cols, "k_s": EFFECTIVE_STIFFNESS[kind]}
             return cols, kind == "rotary"
     missing = [c for c in INPUT_COLUMNS if c not in header]
     raise UserError(f"{path}: missing column(s) {', '.join(map(repr, missing))} "

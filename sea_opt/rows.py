@@ -1,6 +1,8 @@
 """pareto.csv rows: ONE formatter for every design row a study writes, grid or refined.
 
-A row holds the design variables in user units (k_s, the gains as the config gives them:
+A row holds the design variables in user units (k_s, the spring's own stiffness, beside
+k_effective, the spring in series with the transmission's compliance: the stiffness every
+metric uses; the gains as the config gives them:
 ω_c [Hz] and ζ_c, or K_p and K_d [s]), the lumped plant, the closed-form metrics, the
 constraint margins and the status text (sea_opt.kernel), then, with a time-domain result
 (sea_opt.verify.VerifyResult), the rollout metrics, margins and verdict. Column names carry
@@ -26,6 +28,7 @@ from . import task as task_eval
 from ._types import TWO_PI
 from .io import format_float
 from .status import describe_status
+from .transmission import series_stiffness
 
 
 def units(rotary: bool) -> dict[str, str]:
@@ -43,7 +46,7 @@ def header(s, vr=None) -> list[str]:
     gain_cols = (["omega_c_hz", "zeta_c"] if s.space.gain_mode == "targets"
                  else ["K_p_grid", "K_d_s_grid"])
     cols = ["index", "motor", "transmission", "lead_mm" if not s.rotary else "ratio",
-            f"k_s_{u['stiff']}", *gain_cols,
+            f"k_s_{u['stiff']}", f"k_effective_{u['stiff']}", *gain_cols,
             f"m_m_{u['mass']}", f"b_m_{u['damp']}", f"F_sat_{u['force']}",
             f"V_sat_{u['speed']}", f"F_cont_{u['force']}", "actuator_mass_kg",
             "omega_n_hz", "omega_c_hz_actual", "Omega", "B", "B_emf", "Gamma", "zeta_c_actual",
@@ -95,7 +98,8 @@ def format_row(s, index_text: str, combo: int, k_s: float, g1_user: float, g2: f
     m_m, mass = space.combo_masses(c, k_s)  # with the spring-mass model's k_s-dependent part
     return [
         index_text, c.motor, c.transmission, ff(c.lead_mm) if not s.rotary else ff(c.reduction),
-        ff(k_s), ff(g1_user), ff(g2), ff(m_m), ff(c.b_m), ff(c.F_sat), ff(c.V_sat),
+        ff(k_s), ff(series_stiffness(float(k_s), float(c.k_t))), ff(g1_user), ff(g2), ff(m_m),
+        ff(c.b_m), ff(c.F_sat), ff(c.V_sat),
         ff(c.F_cont), ff(mass), ff(mt[0] / TWO_PI), ff(mt[1] / TWO_PI),
         *[ff(x) for x in mt[2:9]], ff(mt[9] / TWO_PI), ff(mt[10] / TWO_PI), ff(mt[11]),
         ff(mt[12]), ff(mt[13]), ff(mt[14]), *task, *[_margin(x) for x in margins],

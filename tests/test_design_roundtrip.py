@@ -19,6 +19,7 @@ from .test_fit_cli import write_log
 ROOT = Path(__file__).resolve().parents[1]
 LINEAR = ROOT / "results" / "robinson1999" / "pareto.csv"
 ROTARY = ROOT / "results" / "rotary-sea" / "pareto.csv"
+COMPLIANT = ROOT / "results" / "ankle-prosthesis" / "pareto.csv"  # harmonic drives: k_t finite
 
 
 def _row(path: Path, n: int) -> dict[str, str]:
@@ -37,8 +38,9 @@ def test_export_then_simulate_equals_simulate_of_the_row(tmp_path, capsys, paret
     data = tomllib.loads(text)
     assert data["design"]["units"] == units and data["design"]["motor"] == row["motor"]
     k_key = "k_s_N_m_per_rad" if units == "rotary" else "k_s_N_per_m"
-    # The exported values are the row's, to the bit (shortest round-trip text both ways).
-    assert data["plant"][k_key] == float(row[k_key])
+    # The exported values are the row's, to the bit (shortest round-trip text both ways); the
+    # plant's stiffness is the row's k_effective (spring in series with the transmission).
+    assert data["plant"][k_key] == float(row[k_key.replace("k_s_", "k_effective_")])
     assert data["gains"]["K_p"] == float(row["K_p"]) and data["gains"]["K_d_s"] == float(
         row["K_d_s"])
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"
@@ -159,6 +161,33 @@ def test_evaluate_reads_pareto_csv_and_agrees_with_the_study(tmp_path, capsys):
             key = mine if mine in r else f"evaluated_{mine}"
             assert float(r[key]) == pytest.approx(float(r[theirs]), rel=1e-12)
         assert r["status"] == "ok"
+
+
+def test_a_compliant_transmissions_row_exports_and_evaluates_the_plant_its_metrics_used(
+        tmp_path, capsys):
+    # ankle-prosthesis drives its springs through harmonic gears whose torsional stiffness is
+    # finite, so the plant the metrics used has k = k_s k_t/(k_s + k_t) < k_s. Its omega_n_hz
+    # is sqrt(k/m_m)/2 pi; the design file and `sea-opt evaluate` must carry that k.
+    with open(COMPLIANT, newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    out = tmp_path / "ev.csv"
+    assert main(["evaluate", str(COMPLIANT), "--out", str(out), "--force-required", "1",
+                 "--stiction-force", "1", "--impedance-band-hz", "1", "--quiet"]) == 0
+    with open(out, newline="", encoding="utf-8") as fh:
+        evaluated = list(csv.DictReader(fh))
+    softer = 0
+    for n, (row, ev) in enumerate(zip(rows, evaluated, strict=True), start=1):
+        k_s, k = float(row["k_s_N_m_per_rad"]), float(row["k_effective_N_m_per_rad"])
+        softer += k < k_s * (1 - 1e-6)
+        d = design_from_csv_row(COMPLIANT, n)
+        assert d.k_s == k
+        wn_hz = math.sqrt(k / d.m_m) / (2 * math.pi)
+        # same float64 inputs, a different order of operations: agreement to rounding
+        assert wn_hz == pytest.approx(float(row["omega_n_hz"]), rel=1e-12)
+        assert float(ev["omega_n"]) / (2 * math.pi) == pytest.approx(float(row["omega_n_hz"]),
+                                                                       rel=1e-12)
+        assert float(ev["evaluated_cl_peak"]) == pytest.approx(float(row["cl_peak"]), rel=1e-12)
+    assert softer == len(rows)  # every front design has a compliant gear (the premise)
 
 
 FITTED_STUDY = """

@@ -271,7 +271,8 @@ def _check_curves(d, r: int, row: dict, header: list[str]) -> str | None:
     c = d.execute_script("return window.seaReport.curves(arguments[0])", r)
     f = np.asarray(c["f_hz"])
     plant = Plant(m_m=float(row[f"m_m_{u['mass']}"]), b_m=float(row[f"b_m_{u['damp']}"]),
-                  k_s=float(row[f"k_s_{u['stiff']}"]), F_sat=float(row[f"F_sat_{u['force']}"]),
+                  k_s=float(row.get(f"k_effective_{u['stiff']}") or row[f"k_s_{u['stiff']}"]),
+                  F_sat=float(row[f"F_sat_{u['force']}"]),
                   V_sat=float(row[f"V_sat_{u['speed']}"]))
     gains = model.Gains(K_p=float(row["K_p"]), K_d=float(row["K_d_s"]))
     s = 1j * 2 * np.pi * jnp.asarray(f)

@@ -52,7 +52,8 @@ function main(D) {
   const nFront = D.front[D.columns[0]].length;
   const col = (name) => F[name] || new Array(nFront).fill(NaN);
   const design = (r) => ({
-    m_m: F["m_m_" + U.ms][r], b_m: F["b_m_" + U.b][r], k_s: F["k_s_" + U.k][r],
+    // the plant's stiffness: the spring in series with the transmission (older folders: k_s)
+    m_m: F["m_m_" + U.ms][r], b_m: F["b_m_" + U.b][r], k_s: (F["k_effective_" + U.k] || F["k_s_" + U.k])[r],
     F_sat: F["F_sat_" + U.f][r], V_sat: F["V_sat_" + U.v][r], K_p: F.K_p[r], K_d: F.K_d_s[r],
   });
   // (motor, transmission) → colour.
@@ -238,7 +239,8 @@ function main(D) {
 
   // ---- details of one design ------------------------------------------------------------
   const detailKeys = [
-    ["motor", "motor", ""], ["transmission", "transmission", ""], ["k_s_" + U.k, "k_s", U.stiff],
+    ["motor", "motor", ""], ["transmission", "transmission", ""], ["k_s_" + U.k, "k_s (spring)", U.stiff],
+    ["k_effective_" + U.k, "k_effective (spring + transmission)", U.stiff],
     ["omega_c_hz", "ω_c target", "Hz"], ["zeta_c", "ζ_c target", ""], ["K_p", "K_p", "-"], ["K_d_s", "K_d", "s"],
     ["m_m_" + U.ms, "m_m", U.mass], ["b_m_" + U.b, "b_m", U.damp], ["F_sat_" + U.f, "F_sat", U.force],
     ["V_sat_" + U.v, "V_sat", U.speed], ["actuator_mass_kg", "actuator mass", "kg"], ["omega_n_hz", "ω_n", "Hz"],
@@ -265,7 +267,7 @@ function main(D) {
     const k = rot ? { m: "m_m_kg_m2", b: "b_m_N_m_s_per_rad", s: "k_s_N_m_per_rad", f: "F_sat_N_m", v: "V_sat_rad_per_s", c: "coulomb_N_m", st: "stiction_N_m" }
       : { m: "m_m_kg", b: "b_m_N_s_per_m", s: "k_s_N_per_m", f: "F_sat_N", v: "V_sat_m_per_s", c: "coulomb_N", st: "stiction_N" };
     const where = `study ${D.study}, pareto.csv row ${r + 1}` + (Number.isFinite(F.index[r]) ? ` (index ${fmt(F.index[r])})` : "");
-    let t = `# sea-opt design file\n# exported from report.html: ${where}\n# ${F.motor[r]} / ${F.transmission[r]}, k_s = ${fmt(p.k_s)} ${U.stiff}\n` +
+    let t = `# sea-opt design file\n# exported from report.html: ${where}\n# ${F.motor[r]} / ${F.transmission[r]}, spring k_s = ${fmt(F["k_s_" + U.k][r])} ${U.stiff}; the plant's k_s below is the spring in series with the transmission\n` +
       "# run: sea-opt simulate --design design.toml --scenario step --amplitude-N 100 --out traj.csv\n";
     if (D.rotary && !full) t += "# rotary study: rotary values (kg m², N m s/rad, N m/rad, N m, rad/s) under the linear key names\n";
     if (full) t += `[design]\nunits = ${q(D.rotary ? "rotary" : "linear")}\nmotor = ${q(F.motor[r])}\ntransmission = ${q(F.transmission[r])}\nsource = ${q("report.html: " + where)}\n\n`;

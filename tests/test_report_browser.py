@@ -219,7 +219,8 @@ def test_report_in_browser(browser, study, tmp_path):
     u = _units(header)
     first = rows[0]
     for stem, col in (("m_m_", f"m_m_{u['mass']}"), ("b_m_", f"b_m_{u['damp']}"),
-                      ("k_s_", f"k_s_{u['stiff']}"), ("F_sat_", f"F_sat_{u['force']}"),
+                      ("k_s_", f"k_effective_{u['stiff']}" if f"k_effective_{u['stiff']}"
+                       in first else f"k_s_{u['stiff']}"), ("F_sat_", f"F_sat_{u['force']}"),
                       ("V_sat_", f"V_sat_{u['speed']}")):
         (value,) = [v for key, v in plant.items() if key.startswith(stem)]
         assert value == float(first[col]), stem

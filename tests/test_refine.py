@@ -85,18 +85,24 @@ def test_gradient_matches_central_differences(tiny):
 
 
 def independent_margins(s, combo, values):
-    """Margins of designs from sea_opt.model / sea_opt.constraints directly (no sweep kernel)."""
+    """Margins of designs from sea_opt.model / sea_opt.constraints directly (no sweep kernel):
+    the same per-design formula, vmapped over the designs by this test alone."""
     a = s.space.combo_arrays
-    out = []
-    for c, (k_s, wc, z) in zip(combo, values, strict=True):
-        plant = Plant(m_m=a["m_m"][c], b_m=a["b_m"][c], k_s=k_s, F_sat=a["F_sat"][c],
-                      V_sat=a["V_sat"][c])
+    combo = np.asarray(combo, dtype=np.int64)
+    values = np.asarray(values, dtype=np.float64).reshape(-1, 3)
+
+    def one(m_m, b_m, F_sat, V_sat, F_cont, k_s, wc, z):
+        plant = Plant(m_m=m_m, b_m=b_m, k_s=k_s, F_sat=F_sat, V_sat=V_sat)
         gains = model.gains_for(plant, wc, z)
         m = model.metrics(plant, gains, s.req)
         cand = constraints.Candidate(plant=plant, gains=gains, metrics=m,
-                                     continuous_force=jnp.asarray(a["F_cont"][c]))
-        out.append(np.asarray(constraints.margins(cand, s.lim)))
-    return np.array(out)
+                                     continuous_force=F_cont)
+        return constraints.margins(cand, s.lim)
+
+    cols = [jnp.asarray(np.asarray(a[f])[combo]) for f in ("m_m", "b_m", "F_sat", "V_sat",
+                                                            "F_cont")]
+    return np.asarray(jax.jit(jax.vmap(one))(*cols, *(jnp.asarray(values[:, i])
+                                                       for i in range(3))))
 
 
 def test_refined_designs_feasible_and_not_dominated_by_grid(tiny):

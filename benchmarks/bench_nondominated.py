@@ -64,10 +64,11 @@ def nsga_archive(evaluations: int) -> np.ndarray:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     import bench_race
 
-    from sea_opt import study, sweep
+    from sea_opt import study
+    from sea_opt.study import setup as study_setup
 
     path = Path(__file__).resolve().parent.parent / "studies" / "biped-knee.toml"
-    s = sweep.setup(study.load_config(path), path)
+    s = study_setup.setup(study.load_config(path), path)
     seen: list[np.ndarray] = []
 
     class Recording(bench_race.Archive):
@@ -150,10 +151,11 @@ def refine_warm() -> None:
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    from sea_opt import study, sweep
+    from sea_opt import study
+    from sea_opt.study import setup as study_setup
 
     path = Path(__file__).resolve().parent.parent / "studies" / "biped-knee.toml"
-    s = sweep.setup(study.load_config(path), path)
+    s = study_setup.setup(study.load_config(path), path)
     now = refine.non_dominated_rows
 
     def before(F: np.ndarray) -> np.ndarray:

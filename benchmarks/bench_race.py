@@ -48,8 +48,9 @@ jax.config.update("jax_enable_x64", True)
 import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
-from sea_opt import kernel, pareto, quality, refine, study, sweep  # noqa: E402
+from sea_opt import kernel, pareto, quality, refine, results, study, sweep  # noqa: E402
 from sea_opt.io import atomic_file, format_float  # noqa: E402
+from sea_opt.study import setup as study_setup  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent.parent
 OUT = ROOT / "results" / "front-quality"
@@ -66,9 +67,9 @@ def finer(values: list, factor: int) -> list[float]:
     return out
 
 
-def scaled_setup(path: Path, factor: int) -> sweep.Setup:
+def scaled_setup(path: Path, factor: int) -> study_setup.Setup:
     cfg = study.load_config(path)
-    base = sweep.setup(study.load_config(path), path).config
+    base = study_setup.setup(study.load_config(path), path).config
     if factor > 1:
         sp = cfg.setdefault("spring", {})
         sp["k_s_count"] = (base["spring"]["k_s_count"] - 1) * factor + 1
@@ -76,19 +77,19 @@ def scaled_setup(path: Path, factor: int) -> sweep.Setup:
         keys = ("omega_c_hz", "zeta_c") if base["gains"]["mode"] == "targets" else ("K_p", "K_d_s")
         for k in keys:
             g[k] = finer(base["gains"][k], factor)
-    return sweep.setup(cfg, path)
+    return study_setup.setup(cfg, path)
 
 
-def reference(path: Path, s: sweep.Setup, factor: int) -> tuple[np.ndarray, dict]:
+def reference(path: Path, s: study_setup.Setup, factor: int) -> tuple[np.ndarray, dict]:
     """The dense reference front (minimization form), from the cache when present."""
     # Keyed by what the closed-form front depends on: not [outputs], not the time-domain
     # [verify] stage (sea-opt run applies it after the sweep; the race is on the sweep's front),
     # not [refine] (what is raced, not what the reference is).
-    cfg = {k: v for k, v in sweep._json_safe(s.config).items()
+    cfg = {k: v for k, v in results.json_safe(s.config).items()
            if k not in ("outputs", "verify", "refine")}
     # The catalog rows the config names are part of what the front depends on: the design
     # space's hash (pairs, lumped parameters, axes) joins the key.
-    key = study.config_hash({"config": cfg, "factor": factor,
+    key = results.config_hash({"config": cfg, "factor": factor,
                              "design_space_sha256": sweep.design_space_hash(
                                  s.space, s.config["parts"].get("peak_current_A"))})[:16]
     name = s.config["study"]["name"]
@@ -149,7 +150,7 @@ class Archive:
         return self._front
 
 
-def nsga2(s: sweep.Setup, evaluations: int, pop: int, seed: int, checkpoints: int = 96,
+def nsga2(s: study_setup.Setup, evaluations: int, pop: int, seed: int, checkpoints: int = 96,
           extra_marks: tuple[int, ...] = (), screened: bool = False):
     """NSGA-II on the same kernel. screened: search only the pairs `refine.screen_pairs`
     keeps, its evaluations (one per pair) charged first: checkpoint counts include them, and
@@ -254,9 +255,10 @@ def cold_seconds(path: Path, settings: refine.RefineSettings, cache_dir: str | N
         "    jax.config.update('jax_persistent_cache_min_compile_time_secs', 0.0)\n"
         "    jax.config.update('jax_persistent_cache_min_entry_size_bytes', 0)\n"
         "from pathlib import Path\n"
-        "from sea_opt import refine, study, sweep\n"
+        "from sea_opt import refine, study\n"
+        "from sea_opt.study import setup as study_setup\n"
         "p = Path(sys.argv[1])\n"
-        "s = sweep.setup(study.load_config(p), p)\n"
+        "s = study_setup.setup(study.load_config(p), p)\n"
         "st = refine.RefineSettings(**json.loads(sys.argv[2]))\n"
         "t0 = time.perf_counter(); refine.refine(s, st)\n"
         "print(time.perf_counter() - t0)\n")
@@ -279,9 +281,10 @@ def nsga2_cold_seconds(path: Path, evaluations: int, pop: int, seed: int,
         "sys.path.insert(0, sys.argv[5])\n"
         "import bench_race as br\n"
         "from pathlib import Path\n"
-        "from sea_opt import study, sweep\n"
+        "from sea_opt import study\n"
+        "from sea_opt.study import setup as study_setup\n"
         "p = Path(sys.argv[1])\n"
-        "s = sweep.setup(study.load_config(p), p)\n"
+        "s = study_setup.setup(study.load_config(p), p)\n"
         "_, _, sec = br.nsga2(s, int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), "
         "checkpoints=1, screened=sys.argv[6] == '1')\n"
         "print(sec)\n")
@@ -299,7 +302,7 @@ def _progress(msg: str) -> None:
 
 def race(path: Path, factor: int, pop: int, seed: int, nsga_cap: int | None,
          repeats: int = 3, checkpoints: int = 96) -> dict:
-    s = sweep.setup(study.load_config(path), path)
+    s = study_setup.setup(study.load_config(path), path)
     name = s.config["study"]["name"]
     F_ref, meta = reference(path, s, factor)
     ideal, nadir = F_ref.min(axis=0), F_ref.max(axis=0)

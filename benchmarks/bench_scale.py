@@ -39,9 +39,10 @@ def _per_k() -> int:
     """Candidates per k_s value in robinson1999: pairs × gain targets (checked against the
     summary of every run)."""
     sys.path.insert(0, str(ROOT))
-    from sea_opt import study, sweep
+    from sea_opt import study
+    from sea_opt.study import setup as study_setup
 
-    s = sweep.setup(study.load_config(STUDY), STUDY)
+    s = study_setup.setup(study.load_config(STUDY), STUDY)
     n_c, _, n_1, n_2 = s.space.shape
     return n_c * n_1 * n_2
 

@@ -28,7 +28,7 @@ STUDY = ROOT / "studies" / "robinson1999.toml"
 def per_k() -> int:
     """Candidates per k_s value in the study: (motor, lead) pairs x gain targets."""
     from sea_opt.study import load_config
-    from sea_opt.sweep import setup
+    from sea_opt.study.setup import setup
 
     ds = setup(load_config(STUDY), STUDY).space
     return len(ds.combos) * ds.g1.size * ds.g2.size

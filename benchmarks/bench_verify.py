@@ -35,8 +35,9 @@ def measure(overrides: list[str]) -> dict:
     enable_x64()
     from sea_opt import sweep, verify
     from sea_opt.study import load_config
+    from sea_opt.study import setup as study_setup
 
-    s = sweep.setup(load_config(STUDY, OVERRIDES + overrides), STUDY)
+    s = study_setup.setup(load_config(STUDY, OVERRIDES + overrides), STUDY)
     out = {}
     for label in ("cold", "warm"):
         t0 = time.perf_counter()

@@ -70,11 +70,12 @@ def main() -> None:
     from sea_opt.commands import enable_x64
 
     enable_x64()
-    from sea_opt import sweep, verify
+    from sea_opt import verify
     from sea_opt.study import load_config
+    from sea_opt.study import setup as study_setup
 
     path = Path(args.study)
-    s = sweep.setup(load_config(path), path)
+    s = study_setup.setup(load_config(path), path)
     vs = s.verify
     with open(Path(args.results) / "pareto.csv") as fh:
         rows = list(csv.DictReader(fh))

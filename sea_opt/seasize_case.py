@@ -28,7 +28,7 @@ import numpy as np
 from . import task, task_config
 from .errors import UserError
 from .io import atomic_directory, csv_text, format_float, read_csv_table
-from .sweep_config import NUM, REQUIRED, Key
+from .study.keys import NUM, REQUIRED, Key
 from .task_profile import Profile
 
 RPM = 2.0 * math.pi / 60.0

@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 
 from sea_opt import compliance, nonlinear_spring, sweep, task
+from sea_opt import rows as row_format
+from sea_opt.study import setup as study_setup
 from sea_opt.task_profile import sinusoid
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -22,7 +24,7 @@ BRUTE = 10_000
 
 @pytest.fixture(scope="module")
 def shipped():
-    s = sweep.setup(tomllib.loads(STUDY.read_text()), STUDY)
+    s = study_setup.setup(tomllib.loads(STUDY.read_text()), STUDY)
     d = task.Drive(**{k: jnp.asarray(v) for k, v in s.space.task.drive.items()})
     prof = task.stack_profiles(list(s.space.task.profiles))
     lo, hi = float(s.space.k_s.min()), float(s.space.k_s.max())
@@ -142,7 +144,7 @@ def test_a_linear_table_through_the_full_model_is_the_linear_spring():
 def test_pareto_rows_carry_the_task_objectives(shipped):
     s = shipped[0]
     index = np.arange(0, s.space.size, s.space.size // 7)
-    header, rows = sweep.design_rows(s, index)
+    header, rows = row_format.design_rows(s, index)
     _, _, _, f = sweep.evaluate_indices(s, index, with_objectives=True)
     col = header.index("task_energy_per_cycle_J")
     got = np.array([float(r[col]) for r in rows])

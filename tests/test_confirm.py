@@ -9,6 +9,7 @@ import pytest
 
 from sea_opt import sweep, verify
 from sea_opt.study import load_config
+from sea_opt.study import setup as study_setup
 
 from .test_study_config import BASE
 
@@ -23,7 +24,7 @@ def near_limit(tmp_path_factory):
     """Six feasible designs and settings whose static-error limit sits at their median."""
     p = tmp_path_factory.mktemp("confirm") / "study.toml"
     p.write_text(BASE + VERIFY)
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     res = sweep.run_sweep(s, collect_feasible=1000)
     idx = np.sort(res.feasible_index)[:6]
     cols = verify._plants(s, idx)

@@ -10,8 +10,8 @@ import pytest
 
 from sea_opt import model
 from sea_opt.cli import main
-from sea_opt.paper import figure_curves, table1_check, validate_config
 from sea_opt.study import load_config
+from sea_opt.study.paper import figure_curves, table1_check, validate_config
 
 STUDY = Path(__file__).resolve().parents[1] / "studies" / "robinson1999-paper.toml"
 

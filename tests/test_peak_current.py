@@ -5,6 +5,7 @@ import pytest
 
 from sea_opt import sweep
 from sea_opt.study import load_config
+from sea_opt.study import setup as study_setup
 
 from .test_study_config import BASE, run_bad, write
 
@@ -14,7 +15,7 @@ TEXT = BASE.replace('motors = ["kollmorgen-tbm-6025-a"]', f'motors = ["{MOTOR}"]
 
 def setup(tmp_path, text=TEXT, *overrides):
     p = write(tmp_path, text)
-    return sweep.setup(load_config(p, list(overrides)), p)
+    return study_setup.setup(load_config(p, list(overrides)), p)
 
 
 def test_cap_sets_f_sat_to_kt_times_current(tmp_path):

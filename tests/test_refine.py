@@ -7,10 +7,13 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from sea_opt import constraints, model, pareto, quality, refine, sweep
+from sea_opt import constraints, model, pareto, quality, refine
 from sea_opt._types import TWO_PI
 from sea_opt.hardware import Plant
+from sea_opt.refine import solver as refine_solver
+from sea_opt.refine import stages as refine_stages
 from sea_opt.study import load_config
+from sea_opt.study import setup as study_setup
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -54,7 +57,7 @@ SETTINGS = refine.RefineSettings(scalarizations=8, focus_scalarizations=16, roun
 def tiny(tmp_path_factory):
     p = tmp_path_factory.mktemp("refine") / "study.toml"
     p.write_text(TEXT)
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     grid = refine.evaluate_grid(s)
     return s, grid, refine.refine(s, SETTINGS, grid=grid)
 
@@ -295,14 +298,14 @@ def test_pair_screen_and_coarse_start(tmp_path):
     # at every design. Outside truth: the whole grid, evaluated candidate by candidate.
     p0 = tmp_path / "probe.toml"
     p0.write_text(TEXT)
-    s0 = sweep.setup(load_config(p0), p0)
+    s0 = study_setup.setup(load_config(p0), p0)
     # no pair-only limit set: nothing to screen, nothing spent
     pairs0, spent0 = refine.screen_pairs(s0)
     assert spent0 == 0 and pairs0.tolist() == [0, 1]
     f_cont = s0.space.combo_arrays["F_cont"]
     p = tmp_path / "screen.toml"
     p.write_text(SCREEN_TEXT.format(rms=float(np.sqrt(f_cont[0] * f_cont[1]))))
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     pairs, spent = refine.screen_pairs(s)
     assert spent == len(s.space.combos) == 2
     whole = refine.evaluate_grid(s)
@@ -350,14 +353,14 @@ def test_coarse_start_leaves_no_feasible_pair_out():
     # a feasible grid design, at far fewer evaluations than the whole grid. (Force and speed
     # checked apart, as the paper does: with force_at_speed those pairs are infeasible.)
     path = ROOT / "studies" / "robinson1999.toml"
-    s = sweep.setup(load_config(path, ["requirements.force_at_speed=false"]), path)
+    s = study_setup.setup(load_config(path, ["requirements.force_at_speed=false"]), path)
     pairs, _ = refine.screen_pairs(s)
     whole = refine.start_grid(s, refine.RefineSettings(start_k_s_count=0, start_gain_count=0))
     feasible_pairs = set(np.unique(s.space.unravel(whole.index[whole.feasible])[0]).tolist())
     settings = refine.RefineSettings()
     first = refine.start_index(s.space, settings.start_k_s_count, pairs,
                                settings.start_gain_count)
-    _, _, _, ok = refine._exact_batches(s, *refine.grid_values(s.space, first))
+    _, _, _, ok = refine_stages._exact_batches(s, *refine.grid_values(s.space, first))
     assert set(np.unique(s.space.unravel(first[ok])[0]).tolist()) < feasible_pairs
     start = refine.start_grid(s, settings)
     assert set(np.unique(s.space.unravel(start.index[start.feasible])[0]).tolist()) \
@@ -377,7 +380,7 @@ def test_densify_neighbours_with_three_varying_objectives(rng):
     C = np.repeat([0, 1], n // 2)
     V = box.to_values_host(rng.random((n, 3)))
     vary = np.array([1, 2, 3])
-    combo, y = refine._segments(box, vary, F, C, V, 2)
+    combo, y = refine_stages._segments(box, vary, F, C, V, 2)
     Z = F[:, 1:]
     Z = (Z - Z.min(0)) / (Z.max(0) - Z.min(0))
     want = set()
@@ -412,14 +415,15 @@ def test_sampled_loop_margin_gradient_and_refinement(tmp_path):
     # bound the difference by ~1e-9 against gradients of order 0.01-1; 1e-6 leaves margin.
     p = tmp_path / "ctl.toml"
     p.write_text(CONTROLLER_TEXT)
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     assert s.constraint_names[-1] == "sampled_loop_stability"
     # the solver weighs that margin by MARGIN_SCALE (10), and no other; none without it
-    scale = refine._margin_scale(s.constraint_names)
+    scale = refine_solver._margin_scale(s.constraint_names)
     assert scale[-1] == 10.0 and set(scale[:-1]) == {1.0}
     p0 = tmp_path / "plain.toml"
     p0.write_text(TEXT)
-    assert refine._margin_scale(sweep.setup(load_config(p0), p0).constraint_names) is None
+    plain = study_setup.setup(load_config(p0), p0)
+    assert refine_solver._margin_scale(plain.constraint_names) is None
     ds = s.space
     box = refine.Box.of(ds)
 
@@ -450,10 +454,10 @@ def test_screen_keeping_no_pair_gives_an_empty_refinement(tmp_path):
     # empty (only the screen's evaluations are spent) and refinement returns an empty front.
     p0 = tmp_path / "probe.toml"
     p0.write_text(TEXT)
-    f_cont = sweep.setup(load_config(p0), p0).space.combo_arrays["F_cont"]
+    f_cont = study_setup.setup(load_config(p0), p0).space.combo_arrays["F_cont"]
     p = tmp_path / "none.toml"
     p.write_text(SCREEN_TEXT.format(rms=2.0 * float(np.max(f_cont))))
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     assert refine.screen_pairs(s)[0].size == 0
     start = refine.start_grid(s, refine.RefineSettings())
     assert start.index.size == 0 and start.evaluations == len(s.space.combos)

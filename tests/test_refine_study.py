@@ -7,11 +7,13 @@ import json
 import numpy as np
 import pytest
 
-from sea_opt import model, pareto, refine, refine_study, sweep, verify
+from sea_opt import model, pareto, refine, sweep, verify
 from sea_opt._types import TWO_PI
 from sea_opt.cli import main
 from sea_opt.hardware import Plant
-from sea_opt.study import load_config
+from sea_opt.study import chosen as chosen_stage
+from sea_opt.study import figures, load_config, merge
+from sea_opt.study import setup as study_setup
 
 from .test_refine import TEXT
 
@@ -65,7 +67,7 @@ def test_bad_refine_override_flag(tmp_path, capsys):
 def test_defaults_match_refine_settings():
     # The config keys are RefineSettings' fields with the same defaults (one source of truth
     # for the numbers, two for the schema: this keeps them together).
-    from sea_opt.sweep_config import REFINE_KEYS
+    from sea_opt.study.stage_keys import REFINE_KEYS
 
     want = {k: getattr(refine.RefineSettings(), k)
             for k in refine.RefineSettings.__dataclass_fields__}
@@ -111,7 +113,7 @@ def test_merged_pareto_csv(study_run):
     assert rf["hypervolume_merged_front"] > rf["hypervolume_sweep_front"]
     # Refined rows: no grid index; design variables in user units reproduce the row's metrics
     # through sea_opt.model directly (eqs 7-8, 15-16, 19-20): k_s [N/m], omega_c [Hz].
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     req = s.req
     F = []
     for r in rows:
@@ -168,13 +170,13 @@ def test_verify_designs_matches_the_grid_path(tmp_path):
     text = BASE + ("[verify]\nsample_rate_hz = 1000\nstep_horizon_s = 0.05\n"
                    "scenarios = [\"step\", \"stiction\"]\n")
     p = write(tmp_path, text)
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     index = np.array([15, 39, 50], dtype=np.int64)
     cols = verify._plants(s, index)
     st = verify.screen_and_confirm(s.verify, cols, index.astype(np.uint32))
     G, met = st["G"], st["met"]
     combo, values = refine.grid_values(s.space, index)
-    vr = refine_study.verify_designs(s, s.verify, combo, values)
+    vr = merge.verify_designs(s, s.verify, combo, values)
     for k in ("step_overshoot", "step_settling_time_s", "static_error", "sampled_radius"):
         np.testing.assert_allclose(vr.metrics[k], met[k], rtol=1e-6)
     np.testing.assert_array_equal(vr.passed, np.all(G <= 0, axis=1))
@@ -248,7 +250,7 @@ def test_refined_chosen_row_reproduces_model(chosen_run):
     p, _, summary, header, rows = chosen_run
     refined = [c for c in summary["chosen"] if c["source"] == "refined"]
     assert refined, "this study's merged front picks at least one refined design"
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     csv_rows = {tuple(r) for r in rows}
     for c in summary["chosen"]:
         row = c["row"]
@@ -297,15 +299,15 @@ def test_refined_chosen_trajectory_is_the_one_judged(tmp_path):
     # noise on) gives another run.
     # One confirmation run per design, so the judged metric is that run's (sea_opt.confirm).
     p = write(tmp_path, CHOSEN.replace("[verify]\n", "[verify]\nreference_runs = 1\n", 1))
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     res = sweep.run_sweep(s, collect_feasible=s.verify.max_candidates)
     vr = verify.verify(s, s.verify, res.feasible_index, res.front_index)
     front_index, front_f = verify.verified_front(s, vr)
-    rr = refine_study.for_study(s, front_index, front_f, vr)
+    rr = merge.for_study(s, front_index, front_f, vr)
     assert rr.verified.noise_keys.size == rr.combo.size
     assert np.all(rr.verified.noise_keys >= s.space.size)  # keys no grid design uses
-    chosen = sweep.chosen_designs(s, rr.front_f, rr.grid_index, rr.combo, rr.values)
-    shown = sweep._shown_designs(s, vr, chosen, rr)
+    chosen = chosen_stage.chosen_designs(s, rr.front_f, rr.grid_index, rr.combo, rr.values)
+    shown = figures._shown_designs(s, vr, chosen, rr)
     off = [q for q, d in enumerate(shown) if d.index < 0]
     assert off
     keys = np.array([shown[q].key for q in off], dtype=np.uint32)
@@ -321,7 +323,7 @@ def test_refined_chosen_trajectory_is_the_one_judged(tmp_path):
     # and the grid entry point is the (pair, values) one at the grid's values and keys
     gi = front_index[:2]
     a = verify.trajectories(s, s.verify, gi)
-    c, v = sweep.grid_design_values(s.space, gi)
+    c, v = chosen_stage.grid_design_values(s.space, gi)
     b = verify.design_trajectories(s, s.verify, c, v, gi.astype(np.uint32))
     np.testing.assert_array_equal(a["step"]["F_l"], b["step"]["F_l"])
 
@@ -333,12 +335,12 @@ def test_design_curves_grid_wrapper_matches_pair_values(study_run):
     import control
 
     p, _, _ = study_run
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     index = np.array([3, 17, 40], dtype=np.int64)
     freq = np.geomspace(0.1, 1000.0, 50)
-    a = sweep.design_curves(s, index, freq)
-    c, v = sweep.grid_design_values(s.space, index)
-    b = sweep.design_curves_at(s, c, v, freq)
+    a = chosen_stage.design_curves(s, index, freq)
+    c, v = chosen_stage.grid_design_values(s.space, index)
+    b = chosen_stage.design_curves_at(s, c, v, freq)
     for k in ("gcl", "impedance", "lfb_force"):
         np.testing.assert_array_equal(a[k], b[k])
     arr = s.space.combo_arrays
@@ -366,7 +368,7 @@ def test_chosen_from_merged_front_with_a_gain_grid(tmp_path):
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     header, rows = read(tmp_path / "out" / "pareto.csv")
     assert summary["front_size"] == len(rows)
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     sources = {c["source"] for c in summary["chosen"]}
     assert "refined" in sources
     for c in summary["chosen"]:

@@ -14,7 +14,8 @@ import pytest
 from sea_opt import catalog, checkpoint, sweep
 from sea_opt.cli import main
 from sea_opt.errors import UserError
-from sea_opt.study import load_config
+from sea_opt.study import load_config, pipeline
+from sea_opt.study import setup as study_setup
 
 from .test_study_config import BASE
 
@@ -92,7 +93,7 @@ def test_resume_restores_front_buffer_sample_and_feasible_set(tmp_path, monkeypa
     part-filled buffer; every SweepResult array must come back bit for bit."""
     monkeypatch.setattr(sweep, "MERGE_ROWS", 64)
     study = write(tmp_path, STUDY.replace("k_s_count = 1000", "k_s_count = 100"))
-    s = sweep.setup(load_config(study, ["outputs.chunk_size=97", "outputs.plot_sample=500"]),
+    s = study_setup.setup(load_config(study, ["outputs.chunk_size=97", "outputs.plot_sample=500"]),
                     study)
     ref = sweep.run_sweep(s, collect_feasible=10**6)
     ck = sweep.Checkpointing(path=tmp_path / "c.checkpoint.npz", interval_s=0.0, resume=True)
@@ -229,19 +230,19 @@ def test_failure_after_the_sweep_resumes_without_sweeping_again(tmp_path, monkey
     ref = tmp_path / "ref"
     assert main(["run", str(study), "--out", str(ref), "--quiet", *SETS]) == 0
     out = tmp_path / "out"
-    real = sweep.ks_intervals
+    real = pipeline.ks_intervals
 
     def fail(s):
         raise Interrupted
 
-    monkeypatch.setattr(sweep, "ks_intervals", fail)  # a stage after the sweep fails
+    monkeypatch.setattr(pipeline, "ks_intervals", fail)  # a stage after the sweep fails
     with pytest.raises(Interrupted):
         main(["run", str(study), "--out", str(out), "--quiet", *SETS,
               "--set", "outputs.checkpoint_interval_s=0"])
     assert not out.exists()
     meta = checkpoint.read_meta(checkpoint.path_for(out))
     assert meta["next_start"] == meta["candidates"] == 2000  # the last chunk checkpointed
-    monkeypatch.setattr(sweep, "ks_intervals", real)
+    monkeypatch.setattr(pipeline, "ks_intervals", real)
     assert main(["run", str(study), "--out", str(out), "--quiet", *SETS, "--resume"]) == 0
     assert summary(out)["resumed_from_candidate"] == 2000
     assert (out / "pareto.csv").read_bytes() == (ref / "pareto.csv").read_bytes()

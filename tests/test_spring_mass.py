@@ -18,6 +18,7 @@ from sea_opt.hardware import (
 )
 from sea_opt.space import combo_masses
 from sea_opt.study import load_config
+from sea_opt.study import setup as study_setup
 
 from .test_study_config import BASE
 
@@ -76,7 +77,7 @@ def test_mass_objective_trades_k_s_against_spring_mass(tmp_path):
     p = tmp_path / "study.toml"
     p.write_text(BASE.replace("[spring]\n", '[spring]\nkind = "helical_compression"\n'
                               "design_force_N = 1000\nmass_g = 50\n"))
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     tau = spring_mass.MUSIC_WIRE.allowable_stress_Pa
     c = 7850 * 1000**2 * 80e9 / (0.5 * tau**2)
     combo = s.space.combos[0]

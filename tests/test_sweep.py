@@ -8,7 +8,8 @@ import pytest
 
 from sea_opt import kernel, pareto, sweep
 from sea_opt.cli import main
-from sea_opt.study import load_config
+from sea_opt.study import load_config, outputs
+from sea_opt.study import setup as study_setup
 
 from .test_study_config import BASE
 
@@ -24,7 +25,7 @@ def test_front_is_exactly_the_non_dominated_feasible_set(tmp_path):
               .replace("k_s_count = 8", "k_s_count = 12")
               .replace('names = ["actuator_mass", "large_force_bandwidth"]',
                        'names = ["actuator_mass", "large_force_bandwidth", "impedance_max"]'))
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     res = sweep.run_sweep(s, keep_candidates=True)
     _, margins, status = sweep.evaluate_indices(s, np.arange(s.space.size))
     feasible = (status == 0) & np.all(margins <= 0, axis=1)
@@ -46,8 +47,8 @@ def test_front_is_exactly_the_non_dominated_feasible_set(tmp_path):
 
 def test_chunking_does_not_change_the_front(tmp_path):
     p = small(tmp_path)
-    a = sweep.run_sweep(sweep.setup(load_config(p, ["outputs.chunk_size=7"]), p))
-    b = sweep.run_sweep(sweep.setup(load_config(p, ["outputs.chunk_size=100000"]), p))
+    a = sweep.run_sweep(study_setup.setup(load_config(p, ["outputs.chunk_size=7"]), p))
+    b = sweep.run_sweep(study_setup.setup(load_config(p, ["outputs.chunk_size=100000"]), p))
     assert np.array_equal(a.front_index, b.front_index)
     assert a.violations == b.violations
 
@@ -66,7 +67,7 @@ def test_outputs_deterministic_and_complete(tmp_path):
         assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert summary["candidates"] == 1 * 2 * 8 * 2 * 1
-    assert set(summary["violations"]) == set(sweep.CONSTRAINT_NAMES)
+    assert set(summary["violations"]) == set(kernel.CONSTRAINT_NAMES)
     assert summary["front_size"] == a.count(b"\n") - 1
 
 
@@ -79,7 +80,7 @@ def test_failure_mid_run_leaves_previous_results(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise RuntimeError("injected failure while writing results")
 
-    monkeypatch.setattr(sweep, "_intervals_csv", boom)  # fails inside the atomic directory
+    monkeypatch.setattr(outputs, "intervals_csv", boom)  # fails inside the atomic directory
     with pytest.raises(RuntimeError, match="injected"):
         main(["run", str(p), "--out", str(out), "--quiet", "--set", "spring.k_s_count=4"])
     assert {f.name: f.read_bytes() for f in out.iterdir()} == before
@@ -112,7 +113,7 @@ names = ["impedance_max", "large_force_bandwidth"]
 plots = false
 """
     p = small(tmp_path, text)
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     combo = s.space.combos[0]
     # F_sat = eta tau_peak N = 0.75 * 1.37 * 50 N m (datasheet Tp 1.37 N m, ratio 50).
     assert combo.F_sat == pytest.approx(0.75 * 1.37 * 50, rel=1e-12)
@@ -124,7 +125,7 @@ plots = false
 def test_sampled_loop_stability_constraint(tmp_path):
     rollout = pytest.importorskip("sea_opt.rollout")
     p = small(tmp_path, BASE + "[controller]\nsample_rate_hz = 200\n")
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     assert s.constraint_names[-1] == "sampled_loop_stability"
     idx = np.arange(s.space.size)
     _, margins, _ = sweep.evaluate_indices(s, idx)
@@ -148,8 +149,8 @@ def test_design_space_hash_follows_the_catalog_figures(tmp_path):
     import dataclasses
 
     p = small(tmp_path)
-    a = sweep.setup(load_config(p), p).space
-    b = sweep.setup(load_config(p), p).space
+    a = study_setup.setup(load_config(p), p).space
+    b = study_setup.setup(load_config(p), p).space
     assert sweep.design_space_hash(a) == sweep.design_space_hash(b)
     # A catalog row behind the same names changes (say a corrected rotor inertia): the
     # config hash cannot see it, the design-space hash must.

@@ -37,11 +37,12 @@ CHILD = textwrap.dedent("""
     import jax
     jax.config.update("jax_enable_x64", True)
     from sea_opt import sweep
+    from sea_opt.study import setup as study_setup
     from sea_opt.cli import main
     from sea_opt.study import load_config
     study, out, chunk = Path(sys.argv[1]), sys.argv[2], sys.argv[3]
     code = main(["run", str(study), "--out", out, "--quiet", "--set", chunk])
-    s = sweep.setup(load_config(study, [chunk]), study)
+    s = study_setup.setup(load_config(study, [chunk]), study)
     def digest(r):
         h = hashlib.sha256()
         for a in (r.front_index, r.front_f, r.sample_index, r.sample_f, r.sample_feasible):

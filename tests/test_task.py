@@ -134,7 +134,7 @@ def test_profile_reading_scales_by_mass_and_period(tmp_path):
 def test_task_config_errors(tmp_path):
     import tomllib
 
-    from sea_opt import sweep
+    from sea_opt.study import setup as study_setup
 
     text = (ROOT / "studies/ankle-prosthesis.toml").read_text()
     cfg = tomllib.loads(text)
@@ -142,13 +142,13 @@ def test_task_config_errors(tmp_path):
     cfg["task"]["profile_csv"] = [str(ROOT / "studies" / p) for p in cfg["task"]["profile_csv"]]
     bad = {**cfg, "task": {**cfg["task"], "stride_period_s": [1.0, 1.1]}}
     with pytest.raises(ConfigError, match="stride_period_s has 2 values for 3"):
-        sweep.setup(bad, study)
+        study_setup.setup(bad, study)
     no_task = {k: v for k, v in cfg.items() if k != "task"}
     with pytest.raises(ConfigError, match="task_energy_per_cycle need a \\[task\\]"):
-        sweep.setup(no_task, study)
+        study_setup.setup(no_task, study)
     typo = {**cfg, "task": {**cfg["task"], "body_mass": 70}}
     with pytest.raises(ConfigError, match="task.body_mass"):
-        sweep.setup(typo, study)
+        study_setup.setup(typo, study)
 
 
 def test_bad_task_input_exits_2_and_writes_nothing(tmp_path, capsys):

@@ -10,6 +10,7 @@ from sea_opt import catalog, space, sweep, transmission
 from sea_opt.cli import main
 from sea_opt.hardware import Motor, motor_envelope, voltage_limited_torque_N_m
 from sea_opt.study import load_config
+from sea_opt.study import setup as study_setup
 
 from .test_study_config import BASE
 
@@ -78,7 +79,7 @@ def test_each_gear_rating_rejects_only_the_design_that_violates_it(tmp_path):
     names = ["ok", "rep", "mom", "avg", "spd", "aspd"]
     p = tmp_path / "study.toml"
     p.write_text(ROTARY.format(boxes=str(names).replace("'", '"')))
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     failing, g, cnames = _margins_by_combo(s)
     expected = {"transmission_repeated_peak": {"rep"}, "transmission_momentary_peak": {"mom"},
                 "transmission_average_load": {"avg"}, "transmission_input_speed": {"spd"},
@@ -126,7 +127,7 @@ def test_each_screw_rating_rejects_only_the_design_that_violates_it(tmp_path):
     names = ["ok", "static", "speed", "buckle", "life"]
     p = tmp_path / "study.toml"
     p.write_text(SCREW.format(screws=str(names).replace("'", '"')))
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     failing, g, cnames = _margins_by_combo(s)
     expected = {"transmission_momentary_peak": {"static"}, "transmission_input_speed": {"speed"},
                 "screw_buckling": {"buckle"}, "rating_life": {"life"},
@@ -163,7 +164,7 @@ def test_harmonic_compliance_in_series_with_the_spring(tmp_path):
     p = tmp_path / "study.toml"
     p.write_text(ROTARY.format(boxes='["harmonic-csg-17-100-2uh"]')
                  .replace('gearboxes_csv = "boxes.csv"\n', "efficiency_assumed = 0.8\n"))
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     k_t = 10 / (3.9 / 1e4 + (10 - 3.9) / 1.4e4)
     assert s.space.combos[0].k_t == pytest.approx(k_t, rel=1e-12)
     metrics, _, _ = sweep.evaluate_indices(s, np.arange(s.space.size))
@@ -206,7 +207,7 @@ def test_bus_voltage_sets_the_no_load_speed(tmp_path):
     # TBM 6025-A: K_t 0.1239 N m/A on a 24 V bus: omega_0 = 24/0.1239 rad/s, V_sat = omega_0/N.
     p = tmp_path / "study.toml"
     p.write_text(BASE.replace("[parts]\n", "[parts]\nbus_voltage_V = 24\n"))
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     for c in s.space.combos:
         assert c.V_sat == pytest.approx(24 / 0.1239 / (2 * math.pi / (c.lead_mm * 1e-3)),
                                         rel=1e-12)
@@ -248,7 +249,7 @@ def test_unrated_transmissions_never_bind(tmp_path):
     # A leads_mm study has no ratings: every rating margin is -inf (never binding).
     p = tmp_path / "study.toml"
     p.write_text(BASE)
-    s = sweep.setup(load_config(p), p)
+    s = study_setup.setup(load_config(p), p)
     _, g, _ = sweep.evaluate_indices(s, np.arange(s.space.size))
     for n in ("transmission_repeated_peak", "transmission_momentary_peak", "screw_buckling",
               "rating_life", "transmission_input_speed"):

@@ -11,6 +11,7 @@ import pytest
 from sea_opt import sweep, verify
 from sea_opt.cli import main
 from sea_opt.study import load_config
+from sea_opt.study import setup as study_setup
 
 from .test_study_config import BASE, run_bad
 
@@ -24,7 +25,7 @@ FAST = "[verify]\nsample_rate_hz = 20000\nsubsteps = 1\nsine_amplitude_N = 1\n" 
 def setup_of(tmp_path, text):
     p = tmp_path / "study.toml"
     p.write_text(text)
-    return sweep.setup(load_config(p), p)
+    return study_setup.setup(load_config(p), p)
 
 
 @pytest.mark.parametrize("section,needle", [

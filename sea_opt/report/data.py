@@ -20,7 +20,7 @@ import math
 from pathlib import Path
 
 from ..errors import UserError
-from ..sweep_config import OBJECTIVES, VERIFY_OBJECTIVES
+from ..objectives import OBJECTIVES, VERIFY_OBJECTIVES
 
 POINTS_FILE = "report_points.json"
 CLOUD_CAP = 5000

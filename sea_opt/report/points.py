@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..objectives import OBJECTIVES
 from ..rows import grid_evals
-from ..sweep_config import OBJECTIVES
 from .data import CLOUD_CAP, POINTS_FILE
 
 _SCENARIO_COMMAND = {"step": "F_d", "sine": "F_d", "impedance": "x_l", "stiction": "F_d"}

@@ -21,14 +21,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import model
-from ._types import TWO_PI
-from ._version import __version__
-from .errors import ConfigError
-from .hardware import Plant
-from .io import atomic_directory, format_float
-from .plots import paper as paper_plots
-from .results import StudySummary, config_hash
+from .. import model
+from .._types import TWO_PI
+from .._version import __version__
+from ..errors import ConfigError
+from ..hardware import Plant
+from ..io import atomic_directory, format_float
+from ..plots import paper as paper_plots
+from ..results import StudySummary, config_hash
 
 # ---------------------------------------------------------------------------------------------
 # Config schema: section -> key -> (type, default); a default of None means required.

@@ -2,7 +2,7 @@
 with the study's time-domain checks (sea_opt.verify), merge them with the grid front, and write
 the merged pareto.csv through the one row formatter (sea_opt.rows).
 
-`s` below is a study setup (sea_opt.sweep.Setup).
+`s` below is a study setup (sea_opt.study.setup.Setup).
 """
 
 from __future__ import annotations
@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import kernel, quality, refine, rows
-from . import verify as verify_stage
+from .. import kernel, quality, refine, rows
+from .. import verify as verify_stage
 
 
 def verify_designs(s, vs, combo: np.ndarray, values: np.ndarray):

@@ -20,8 +20,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import compliance, nonlinear_spring, task
-from .io import csv_text, format_float
+from .. import compliance, nonlinear_spring, task
+from ..io import csv_text, format_float
 
 CURVE_POINTS = 400
 """k_s values of the energy curves (log-spaced over the study's k_s range)."""
@@ -140,7 +140,7 @@ def spring_design(s, pair: int, peak_power_weight: float = 0.0) -> dict:
 
 
 def compute(s, chosen) -> TaskResults:
-    """Every task output of a study (chosen: sea_opt.sweep.ChosenDesigns)."""
+    """Every task output of a study (chosen: sea_opt.study.chosen.ChosenDesigns)."""
     rows, _ = pair_optima(s)
     picks = list(dict.fromkeys(int(i) for i in chosen.combo))
     feasible_pairs = [i for i, r in enumerate(rows) if r["feasible"]]

@@ -122,18 +122,8 @@ def for_study(s, front_index: np.ndarray, front_f: np.ndarray,
     t0 = time.perf_counter()
     st = refine.settings_from_config(s.config["refine"])
     r = refine.refine(s, st)
-    ok = r.feasible
     f, combo, values = r.archive()
-    # Rows that repeat another's objectives add nothing to the front (several solves of one
-    # pair can take the same first step): the first of equal (pair, objectives) rows is kept,
-    # and a refined design equal in objectives to a grid design gives way to the grid row.
-    if f.shape[0]:
-        _, first = np.unique(np.column_stack([combo, f]), axis=0, return_index=True)
-        first = np.sort(first)
-        combo, values, f = combo[first], values[first], f[first]
-        on_grid = {tuple(row) for row in front_f.tolist()}
-        new = np.array([tuple(row) not in on_grid for row in f.tolist()], dtype=bool)
-        combo, values, f = combo[new], values[new], f[new]
+    combo, values, f = _new_designs(front_f, combo, values, f)
     g_keep, r_keep = _merge(front_f, f)
     combo, values, f = combo[r_keep], values[r_keep], f[r_keep]
     # Evaluated again by the kernel pareto.csv's columns come from (a separate program):
@@ -141,8 +131,7 @@ def for_study(s, front_index: np.ndarray, front_f: np.ndarray,
     recheck = np.ones(combo.size, dtype=bool)
     if combo.size:
         e = kernel.evaluate_designs(s.problem, combo, values)
-        g_check, status_check = e.margins, e.status
-        recheck = (status_check == 0) & np.all(g_check <= 0, axis=1)
+        recheck = (e.status == 0) & np.all(e.margins <= 0, axis=1)
     dropped_on_recheck = int((~recheck).sum())
     if dropped_on_recheck:
         combo, values, f = combo[recheck], values[recheck], f[recheck]
@@ -150,36 +139,85 @@ def for_study(s, front_index: np.ndarray, front_f: np.ndarray,
         combo, values, f = combo[r_keep], values[r_keep], f[r_keep]
     order = np.lexsort(tuple(f[:, j] for j in range(f.shape[1] - 1, -1, -1)))
     combo, values, f = combo[order], values[order], f[order]
-    on_closed_form_front = int(combo.size)
-    verified = None
-    rejected = 0
-    rejected_by: dict[str, int] = {}
-    rejected_designs: dict = {}
-    hint = None
+    rolled = _TimeDomain(on_closed_form_front=int(combo.size))
     if vr is not None and s.verify is not None and combo.size:
-        verified = verify_designs(s, s.verify, combo, values)
-        passed = verified.passed
-        rejected = int((~passed).sum())
-        G = verified.margins
-        rejected_by = {n: int(np.sum(~passed & (G[:, j] > 0)))
-                       for j, n in enumerate(verified.constraint_names)}
-        rejected_by = {n: c for n, c in rejected_by.items() if c}
-        if (s.controller is None and rejected == combo.size
-                and rejected_by.get("rollout_sampled_stability", 0) > rejected // 2):
-            hint = ("every refined design failed the time domain, most of them for sampled-loop "
+        rolled = _roll_out(s, front_f, combo, values, f)
+        if rolled.kept is not None:
+            g_keep, combo, values, f = rolled.kept
+    summary = _summary(st, r, front_index, g_keep, combo, dropped_on_recheck, rolled, t0)
+    return StudyRefinement(grid_index=front_index[g_keep], grid_f=front_f[g_keep],
+                           combo=combo, values=values, f=f, verified=rolled.verified,
+                           summary=summary, sweep_front_f=front_f, **rolled.rejected_designs)
+
+
+def _new_designs(front_f: np.ndarray, combo: np.ndarray, values: np.ndarray, f: np.ndarray):
+    """(combo, values, f) without the rows that repeat another's objectives: they add nothing
+    to the front (several solves of one pair can take the same first step). The first of
+    equal (pair, objectives) rows is kept, and a refined design equal in objectives to a grid
+    design gives way to the grid row."""
+    if not f.shape[0]:
+        return combo, values, f
+    _, first = np.unique(np.column_stack([combo, f]), axis=0, return_index=True)
+    first = np.sort(first)
+    combo, values, f = combo[first], values[first], f[first]
+    on_grid = {tuple(row) for row in front_f.tolist()}
+    new = np.array([tuple(row) not in on_grid for row in f.tolist()], dtype=bool)
+    return combo[new], values[new], f[new]
+
+
+@dataclass
+class _TimeDomain:
+    """The refined designs' rollouts: how many reached the closed-form merged front, their
+    VerifyResult (the passing designs on the front), the rejections by reason, a hint, the
+    rejected designs (StudyRefinement's rejected_* fields) and, after rejections, the front
+    merged again as (grid mask, combo, values, f)."""
+
+    on_closed_form_front: int
+    verified: object = None
+    rejected: int = 0
+    rejected_by: dict = field(default_factory=dict)
+    hint: str | None = None
+    rejected_designs: dict = field(default_factory=dict)
+    kept: tuple | None = None
+
+
+def _roll_out(s, front_f: np.ndarray, combo: np.ndarray, values: np.ndarray,
+              f: np.ndarray) -> _TimeDomain:
+    """Roll the refined designs on the merged closed-form front out with the study's
+    time-domain checks; the failing ones are dropped and the front merged again."""
+    out = _TimeDomain(on_closed_form_front=int(combo.size))
+    verified = verify_designs(s, s.verify, combo, values)
+    passed = verified.passed
+    out.rejected = rejected = int((~passed).sum())
+    G = verified.margins
+    rejected_by = {n: int(np.sum(~passed & (G[:, j] > 0)))
+                   for j, n in enumerate(verified.constraint_names)}
+    out.rejected_by = rejected_by = {n: c for n, c in rejected_by.items() if c}
+    if (s.controller is None and rejected == combo.size
+            and rejected_by.get("rollout_sampled_stability", 0) > rejected // 2):
+        out.hint = ("every refined design failed the time domain, most of them for sampled-loop "
                     "stability, which the closed-form stage does not apply without "
                     "[controller]: set [controller] sample_rate_hz (and delay_samples, "
                     "derivative_cutoff_hz) as in [verify] so that the sweep and the refinement "
                     "apply it")
-        if rejected:
-            gone = np.flatnonzero(~passed)
-            rejected_designs = dict(rejected_combo=combo[gone], rejected_values=values[gone],
+    if rejected:
+        gone = np.flatnonzero(~passed)
+        out.rejected_designs = dict(rejected_combo=combo[gone], rejected_values=values[gone],
                                     rejected_verified=verify_rows(verified, gone))
-            combo, values, f = combo[passed], values[passed], f[passed]
-            g_keep, r_keep = _merge(front_f, f)
-            combo, values, f = combo[r_keep], values[r_keep], f[r_keep]
-            verified = verify_rows(verified, np.flatnonzero(passed)[r_keep])
-    summary = {
+        combo, values, f = combo[passed], values[passed], f[passed]
+        g_keep, r_keep = _merge(front_f, f)
+        out.kept = (g_keep, combo[r_keep], values[r_keep], f[r_keep])
+        verified = verify_rows(verified, np.flatnonzero(passed)[r_keep])
+    out.verified = verified
+    return out
+
+
+def _summary(st, r, front_index: np.ndarray, g_keep: np.ndarray, combo: np.ndarray,
+             dropped_on_recheck: int, rolled: _TimeDomain, t0: float) -> dict:
+    """The refinement block of summary.json (before the hypervolumes, `summary_for`)."""
+    ok = r.feasible
+    verified = rolled.verified
+    return {
         "settings": {k: getattr(st, k) for k in st.__dataclass_fields__},
         "problems": [x.problems for x in r.stages],
         "evaluations_per_problem": [x.steps + 1 for x in r.stages],
@@ -190,21 +228,18 @@ def for_study(s, front_index: np.ndarray, front_f: np.ndarray,
         "refined_infeasible_dropped": int((~ok).sum()),
         "evaluated_feasible_off_grid": int(r.archive()[0].shape[0]),
         "dropped_on_recheck": dropped_on_recheck,
-        "refined_on_closed_form_front": on_closed_form_front,
-        "refined_rejected_by_time_domain": rejected if verified is not None else None,
-        "refined_rejected_by_reason": rejected_by if verified is not None else None,
+        "refined_on_closed_form_front": rolled.on_closed_form_front,
+        "refined_rejected_by_time_domain": rolled.rejected if verified is not None else None,
+        "refined_rejected_by_reason": rolled.rejected_by if verified is not None else None,
         "front_size_grid": int(front_index.size),
         "front_size_merged": int(g_keep.sum() + combo.size),
         "front_grid_rows": int(g_keep.sum()),
         "front_refined_rows": int(combo.size),
-        "hint": hint,
+        "hint": rolled.hint,
         "timings": {**{k: float(v) for k, v in r.seconds.items()},
                     **(verified.timings if verified is not None else {}),
                     "refine_total_s": time.perf_counter() - t0},
     }
-    return StudyRefinement(grid_index=front_index[g_keep], grid_f=front_f[g_keep],
-                           combo=combo, values=values, f=f, verified=verified,
-                           summary=summary, sweep_front_f=front_f, **rejected_designs)
 
 
 def refined_rows(s, rr: StudyRefinement, vr=None) -> list[list[str]]:

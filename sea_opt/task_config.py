@@ -42,7 +42,7 @@ DEFAULT_WINDING_MAX_C = 125.0
 
 
 def task_keys(Key, REQUIRED, NUM) -> dict:
-    """The [task] schema (Key records of sea_opt.sweep_config)."""
+    """The [task] schema (Key records of sea_opt.study.keys)."""
 
     def paths(x):
         return isinstance(x, list) and len(x) > 0 and all(isinstance(v, str) and v for v in x)

@@ -22,7 +22,15 @@ from ..errors import UserError
 from ..logs import StepLog
 from . import consistency as C
 from .convex import ConvexStart, convex_start, rest_offset
-from .lm import COLUMNS, Evaluator, Layout, LMResult, levenberg_marquardt
+from .lm import (
+    COLUMNS,
+    Evaluator,
+    Layout,
+    LMResult,
+    chunk_rows,
+    levenberg_marquardt,
+    split_batch,
+)
 from .report import (
     FitResult,
     LogFit,
@@ -365,18 +373,20 @@ def fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog] = (),
     # the background while the convex stage runs (v_eps is traced: set afterwards)
     full, grid = prepare(all_logs, k_s, f.h, 1.0)
     batch = _select(full, np.arange(f.n), np.ones(f.n))
+    rows = chunk_rows(f.n)
+    part = split_batch(batch, rows)[0]
     say("compiling the simulator and its Jacobian (in the background); convex start")
     with ThreadPoolExecutor(max_workers=2) as pool:
-        zeros = jnp.zeros((f.n, 8))
-        sim_job = pool.submit(lambda: simulate_logs.lower(zeros, batch, grid).compile())
+        zeros = jnp.zeros((rows, 8))
+        sim_job = pool.submit(lambda: simulate_logs.lower(zeros, part, grid).compile())
         jac_job = pool.submit(lambda: log_normal_equations.lower(
-            zeros, jnp.zeros(f.n), batch, grid).compile())
+            zeros, jnp.zeros(rows), part, grid).compile())
         windows = [w for w in (7, 13, 25) if w <= min(g.samples for g in f.logs) // 2] or [5]
         starts = [convex_start(f.logs, k_s, settings, rest, w) for w in windows]
         v_eps = settings.friction_smoothing * max(st.peak_speed for st in starts)
         grid = type(grid)(h=grid.h, k_s=grid.k_s, v_eps=jnp.asarray(float(v_eps)), K=grid.K)
         programs = (sim_job.result(), jac_job.result())
-    f.evaluator = Evaluator(batch, grid, programs)
+    f.evaluator = Evaluator(batch, grid, programs, rows)
     start, values = _best_start(f, starts, rest)
 
     say(f"joint fit of {f.n} log(s), {f.n_obs} samples")
@@ -536,21 +546,15 @@ def _validation_columns(f: _Fitter, logs: Sequence[StepLog], cols: np.ndarray,
 
 def _outcomes(f: _Fitter, all_logs: Sequence[StepLog], cols: np.ndarray, sim: np.ndarray,
               sat_frac: np.ndarray, full: LogArrays, grid, params: dict):
-    """Per-log outcomes (fit logs first, then held-out ones simulated in chunks of the fit
-    batch's size), and the fit logs' residuals and commands."""
+    """Per-log outcomes (fit logs first, then held-out ones, simulated by the fit's programs
+    in parts of their size), and the fit logs' residuals and commands."""
     held = list(all_logs[f.n:])
     vcols = _validation_columns(f, held, cols, params)
     vsim, vsat = [], []
-    for a in range(0, len(held), f.n):
-        rows = np.arange(f.n + a, min(f.n + a + f.n, len(all_logs)))
-        pad = f.n - rows.size
-        chunk = f.evaluator.with_batch(_select(full, np.concatenate([rows, np.zeros(pad, int)]),
-                                               np.concatenate([np.ones(rows.size),
-                                                               np.zeros(pad)])))
-        c = np.concatenate([vcols[a: a + rows.size], np.tile(cols[0], (pad, 1))])
-        s_, sf, _ = chunk.simulate_all(c)
-        vsim.extend(s_[: rows.size])
-        vsat.extend(sf[: rows.size])
+    if held:
+        rows = np.arange(f.n, len(all_logs))
+        vsim, vsat, _ = f.evaluator.with_batch(_select(full, rows, np.ones(rows.size))) \
+            .simulate_all(vcols)
     outcomes, residuals, commands = [], [], []
     roles = getattr(f, "roles", None) or ["validation"] * len(held)
     for j, g in enumerate(all_logs):

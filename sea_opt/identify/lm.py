@@ -12,7 +12,9 @@ The Jacobian comes per log from one compiled program (forward mode through the r
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import jax.numpy as jnp
@@ -95,24 +97,75 @@ class LMResult:
     jtj: np.ndarray
 
 
+CHUNKS = 2
+"""Logs are simulated in this many equal parts, each on its own thread: the rollout is a long
+serial chain whose cost per fine step hardly grows with the logs it carries, so two parts
+use two cores. Fixed (not the machine's core count): each part's programs have one shape."""
+
+
+@functools.cache
+def _pool() -> ThreadPoolExecutor:
+    return ThreadPoolExecutor(max_workers=CHUNKS, thread_name_prefix="identify")
+
+
+def chunk_rows(n_logs: int) -> int:
+    """Logs per part (the compiled programs' batch size) for n_logs logs."""
+    return -(-n_logs // CHUNKS)
+
+
+def split_batch(batch: LogArrays, rows: int) -> list[LogArrays]:
+    """The batch in parts of `rows` logs, the last padded with copies of the first log at
+    weight 0."""
+    fields = {k: np.asarray(v) for k, v in batch.__dict__.items()}
+    n = fields["w"].shape[0]
+    parts = []
+    for a in range(0, n, rows):
+        pick = np.arange(a, a + rows)
+        pad = pick >= n
+        pick[pad] = 0
+        part = {k: v[pick] for k, v in fields.items()}
+        part["w"] = part["w"] * (~pad)[:, None]
+        parts.append(type(batch)(**{k: jnp.asarray(v) for k, v in part.items()}))
+    return parts
+
+
 class Evaluator:
     """The two compiled programs over one batch of logs: per-log SSR, and the normal
-    equations in q for a layout."""
+    equations in q for a layout. The programs run on parts of `rows` logs (default: the
+    whole batch), CHUNKS of them at once."""
 
-    def __init__(self, batch: LogArrays, grid: Grid, programs: tuple | None = None):
+    def __init__(self, batch: LogArrays, grid: Grid, programs: tuple | None = None,
+                 rows: int | None = None):
         self.batch, self.grid = batch, grid
         self.w = np.asarray(batch.w)
         self.y = np.asarray(batch.y)
-        # ahead-of-time compiled (simulate_logs, log_normal_equations) for this batch's shapes
+        self.n = self.w.shape[0]
+        self.rows = rows or self.n
+        self.parts = [batch] if self.rows == self.n else split_batch(batch, self.rows)
+        # ahead-of-time compiled (simulate_logs, log_normal_equations) for `rows` logs
         self.programs = programs or (simulate_logs, log_normal_equations)
 
     def with_batch(self, batch: LogArrays) -> Evaluator:
-        """The same programs on another batch of the same shapes."""
-        return Evaluator(batch, self.grid, self.programs)
+        """The same programs on another batch (any number of logs)."""
+        return Evaluator(batch, self.grid, self.programs, self.rows)
 
     def with_grid(self, grid: Grid) -> Evaluator:
         """The same programs with other traced grid values (the same K)."""
-        return Evaluator(self.batch, grid, self.programs)
+        return Evaluator(self.batch, grid, self.programs, self.rows)
+
+    def _run(self, program, *per_log: np.ndarray) -> list[np.ndarray]:
+        """program(per-log arrays of one part..., part, grid) over every part, joined."""
+        total = len(self.parts) * self.rows
+        padded = [np.concatenate([a, np.repeat(a[:1], total - self.n, axis=0)]) for a in per_log]
+
+        def one(i: int):
+            sl = slice(i * self.rows, (i + 1) * self.rows)
+            out = program(*(jnp.asarray(a[sl]) for a in padded), self.parts[i], self.grid)
+            return [np.asarray(o) for o in out]
+
+        outs = list(_pool().map(one, range(len(self.parts)))) if len(self.parts) > 1 \
+            else [one(0)]
+        return [np.concatenate(parts)[: self.n] for parts in zip(*outs, strict=True)]
 
     def simulate(self, columns: np.ndarray) -> np.ndarray:
         """F_l without offset for every log (n, S)."""
@@ -120,8 +173,7 @@ class Evaluator:
 
     def simulate_all(self, columns: np.ndarray) -> tuple[np.ndarray, ...]:
         """(F_l without offset (n, S), saturated fraction (n,), peak speed (n,))."""
-        return tuple(np.asarray(a) for a in self.programs[0](
-            jnp.asarray(columns[:, :N_THETA]), self.batch, self.grid))
+        return tuple(self._run(self.programs[0], np.asarray(columns[:, :N_THETA])))
 
     def ssr_per_log(self, columns: np.ndarray) -> np.ndarray:
         sim = self.simulate(columns)
@@ -131,9 +183,7 @@ class Evaluator:
     def normal_equations(self, layout: Layout, q: np.ndarray):
         """(JᵀJ, Jᵀr) in q and the SSR per log."""
         cols = layout.columns(q)
-        jtj_l, jtr_l, ssr = (np.asarray(a) for a in self.programs[1](
-            jnp.asarray(cols[:, :N_THETA]), jnp.asarray(cols[:, N_THETA]), self.batch,
-            self.grid))
+        jtj_l, jtr_l, ssr = self._run(self.programs[1], cols[:, :N_THETA], cols[:, N_THETA])
         d = layout.derivative(q)
         jtj = np.zeros((layout.n_q, layout.n_q))
         jtr = np.zeros(layout.n_q)

@@ -74,9 +74,11 @@ def scipy_peer(logs, start: identify.ConvexStart, h: float, v_eps: float):
     return theta_of(res.x), res.nfev, res.njev
 
 
-def cli_cold(logs) -> float:
-    """Wall time of `python -m sea_opt.cli fit` on the logs written as CSV, in a fresh
-    process with no compilation cache (default settings: per-log delays and fits) [s]."""
+def cli_times(logs) -> tuple[float, float]:
+    """Wall times of `python -m sea_opt.cli fit` on the logs written as CSV, each in a fresh
+    process (default settings: per-log delays and fits): cold (an empty compilation cache,
+    SEA_OPT_CACHE_DIR pointed at a new folder) and warm (the same command again, the cache
+    now filled) [s]."""
     import os
     import subprocess
     import sys
@@ -91,12 +93,15 @@ def cli_cold(logs) -> float:
             with open(path, "w") as fh:
                 fh.write("t,F_m_cmd,F_l\n" + rows + "\n")
             paths.append(path)
-        env = {**os.environ, "JAX_ENABLE_COMPILATION_CACHE": "false"}
-        t = time.perf_counter()
-        subprocess.run([sys.executable, "-m", "sea_opt.cli", "fit", *paths, "--k-s-N-per-m",
-                        str(TRUTH.k_s), "--out", os.path.join(tmp, "fit.json"), "--quiet"],
-                       check=True, env=env)
-        return time.perf_counter() - t
+        env = {**os.environ, "SEA_OPT_CACHE_DIR": os.path.join(tmp, "xla")}
+        times = []
+        for _ in range(2):
+            t = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "sea_opt.cli", "fit", *paths,
+                            "--k-s-N-per-m", str(TRUTH.k_s), "--out",
+                            os.path.join(tmp, "fit.json"), "--quiet"], check=True, env=env)
+            times.append(time.perf_counter() - t)
+        return times[0], times[1]
 
 
 def main() -> None:
@@ -111,10 +116,10 @@ def main() -> None:
     print(f"data: {len(logs)} logs, {sum(g.samples for g in logs)} samples "
           f"({min(g.samples for g in logs)}-{max(g.samples for g in logs)} per log), "
           f"generated in {time.perf_counter() - t0:.1f} s")
-    t = time.perf_counter()
-    t_cli = cli_cold(logs)
-    print(f"sea-opt fit from the command line (fresh process, no compilation cache, "
-          f"default: per-log delays and per-log fits): {t_cli:.2f} s end to end")
+    t_cli, t_cli_warm = cli_times(logs)
+    print(f"sea-opt fit from the command line (fresh process, default: per-log delays and "
+          f"per-log fits): {t_cli:.2f} s cold (empty compilation cache), {t_cli_warm:.2f} s "
+          f"warm (cache filled), end to end")
     # the same model as the peer: one shared delay, no per-log refits
     settings = identify.FitSettings(k_s=TRUTH.k_s, delays="shared", per_log_fits=False)
 
@@ -128,7 +133,7 @@ def main() -> None:
 
     # the peer starts where sea-opt's LM starts (its convex stage, best window)
     dt = float(np.median(np.concatenate([np.diff(g.t) for g in logs])))
-    rest = np.array([identify._rest_offset(g) for g in logs])
+    rest = np.array([identify.rest_offset(g) for g in logs])
     start = identify.convex_start(logs, TRUTH.k_s, settings, rest,
                                   warm.diagnostics["convex_window_samples"])
     h = warm.diagnostics["integration_step_s"]

@@ -177,10 +177,34 @@ def summary_lines(result) -> list[str]:
     return lines
 
 
+def _fit_with_progress(fit_logs, val_logs, settings, quiet: bool):
+    """identify.fit with a progress line per stage on stderr (a stage's LM iterations
+    update its line in place on a terminal, and every 10 s in a log)."""
+    from ..identify import fit
+    from ..progress import Progress
+
+    bars: list[Progress] = []
+
+    def progress(message: str) -> None:
+        if " iteration " in message and bars:
+            bars[-1].desc = f"fit: {message}"
+            bars[-1].tick()
+            return
+        if bars:
+            bars[-1].close()
+        bars.append(Progress(f"fit: {message}", quiet=quiet, first_line_s=0.0))
+
+    try:
+        return fit(fit_logs, val_logs, settings, progress=progress)
+    finally:
+        if bars:
+            bars[-1].close()
+
+
 def run(args: argparse.Namespace) -> int:
     enable_x64()
     from ..errors import UserError
-    from ..identify import FitSettings, fit, plant_toml
+    from ..identify import FitSettings, plant_toml
     from ..io import atomic_file
     from ..logs import load_logs, parse_assignments
 
@@ -213,14 +237,7 @@ def run(args: argparse.Namespace) -> int:
     if args.exclude_inconsistent and args.reference is None and not args.quiet:
         print("sea-opt fit: note: --exclude-inconsistent without --reference leaves out only "
               "logs with a large rest offset", file=sys.stderr)
-    from ..progress import Progress
-
-    with Progress("fit: starting", quiet=args.quiet) as bar:
-        def progress(message: str) -> None:
-            bar.desc = f"fit: {message}"  # the stage (and LM iteration) the line shows
-            bar.tick()
-
-        result = fit(fit_logs, val_logs, settings, progress=progress)
+    result = _fit_with_progress(fit_logs, val_logs, settings, args.quiet)
 
     # everything is computed before anything is written; all outputs appear together or none
     report = json.dumps(result.to_dict(), indent=2, allow_nan=False) + "\n"

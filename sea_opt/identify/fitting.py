@@ -391,6 +391,7 @@ def fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog] = (),
 
     say(f"joint fit of {f.n} log(s), {f.n_obs} samples")
     layout, lm = f.run(values, f.joint_modes(start.saturating), "joint fit ")
+    say("force limit: saturation probe / profile likelihood of F_sat and V_sat")
     saturating, v_sat_free, layout, lm, sat_diag = _saturation(f, start, layout, lm)
     cols = layout.columns(lm.q)
     sim, sat_frac, peak = (np.asarray(a) for a in _simulate(f, cols))

@@ -221,3 +221,10 @@ def test_bad_new_flags(tmp_path, logs, capsys):
     _bad(["fit", *doubled, "--k-s-N-per-m", "2e4", "--reference", "load_cell",
           "--exclude-inconsistent"], capsys, tmp_path, "--exclude-inconsistent",
          "leaves no log to fit", "disagrees with the reference")
+
+
+def test_command_line_prints_a_line_per_stage(tmp_path, logs, capsys):
+    assert main(["fit", *logs, "--k-s-N-per-m", "2e4", "--out", str(tmp_path / "f.json")]) == 0
+    err = [line for line in capsys.readouterr().err.splitlines() if line.startswith("fit: ")]
+    for stage in ("compiling", "joint fit", "force limit", "per-log fits", "validation"):
+        assert any(line.startswith(f"fit: {stage}") for line in err), (stage, err)

@@ -174,3 +174,28 @@ def test_probe_finds_saturation_the_convex_stage_missed(trajectories, monkeypatc
     p = result.parameters
     assert abs(p["F_sat"].value / TRUTH.F_sat - 1) < 0.02
     assert abs(p["V_sat"].value / TRUTH.V_sat - 1) < 0.10
+
+
+def test_two_parts_give_the_numbers_of_one_batch(trajectories):
+    """The logs run in parts on two threads; each log's simulation and normal equations are
+    its own, so the split (3 + 2, the last part padded at weight 0) must give exactly the
+    numbers of one batch of 5 (no tolerance: the same operations on the same values)."""
+    from sea_opt.identify.fitting import build_layout
+    from sea_opt.identify.lm import Evaluator
+
+    logs = make_logs(trajectories, seed=3)
+    batch, grid = prepare(logs, TRUTH.k_s, 0.001, 0.01)
+    theta = np.array([130.0, 600.0, 18.0, 0.008, 0.96, 1300.0, 0.26, 0.0, 2.0])
+    values = np.tile(theta, (len(logs), 1))
+    values[:, 3] += 0.001 * np.arange(len(logs))  # a different delay per log
+    whole, parts = Evaluator(batch, grid), Evaluator(batch, grid, rows=3)
+    assert len(parts.parts) == 2
+    for a, b in zip(whole.simulate_all(values), parts.simulate_all(values), strict=True):
+        np.testing.assert_array_equal(a, b)
+    modes = ["shared"] * 3 + ["per-log"] + ["shared"] * 3 + ["held", "per-log"]
+    layout = build_layout(values, modes, np.ones(9), np.full(values.shape, -np.inf),
+                          np.full(values.shape, np.inf))
+    q = 0.01 * np.arange(layout.n_q)
+    for a, b in zip(whole.normal_equations(layout, q), parts.normal_equations(layout, q),
+                    strict=True):
+        np.testing.assert_array_equal(a, b)

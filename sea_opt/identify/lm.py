@@ -13,6 +13,7 @@ The Jacobian comes per log from one compiled program (forward mode through the r
 from __future__ import annotations
 
 import functools
+import os
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -98,9 +99,10 @@ class LMResult:
 
 
 CHUNKS = 2
-"""Logs are simulated in this many equal parts, each on its own thread: the rollout is a long
-serial chain whose cost per fine step hardly grows with the logs it carries, so two parts
-use two cores. Fixed (not the machine's core count): each part's programs have one shape."""
+"""Logs are simulated in at most this many equal parts, each on its own thread: the rollout is
+a long serial chain whose cost per fine step hardly grows with the logs it carries, so two
+parts (each about 0.6 of the whole) use two cores. The split does not change a number
+(each log is computed on its own); it only costs CPU time (+25 %) where no core is free."""
 
 
 @functools.cache
@@ -108,9 +110,29 @@ def _pool() -> ThreadPoolExecutor:
     return ThreadPoolExecutor(max_workers=CHUNKS, thread_name_prefix="identify")
 
 
-def chunk_rows(n_logs: int) -> int:
-    """Logs per part (the compiled programs' batch size) for n_logs logs."""
-    return -(-n_logs // CHUNKS)
+def free_cores() -> float:
+    """Cores this process may use less the other runnable threads at this instant (Linux
+    /proc/loadavg; elsewhere the 1-minute load average) [-]."""
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
+        os.cpu_count() or 1)
+    try:
+        with open("/proc/loadavg", encoding="ascii") as fh:
+            running = int(fh.read().split()[3].split("/")[0])
+        return float(cores - (running - 1))
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return cores - os.getloadavg()[0]
+    except OSError:
+        return float(cores)
+
+
+def chunk_rows(n_logs: int, parts: int | None = None) -> int:
+    """Logs per part (the compiled programs' batch size) for n_logs logs in `parts` parts
+    (default: CHUNKS where a second core is idle, else one)."""
+    if parts is None:
+        parts = CHUNKS if free_cores() >= 1.5 else 1
+    return -(-n_logs // max(parts, 1))
 
 
 def split_batch(batch: LogArrays, rows: int) -> list[LogArrays]:

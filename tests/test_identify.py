@@ -199,3 +199,18 @@ def test_two_parts_give_the_numbers_of_one_batch(trajectories):
     for a, b in zip(whole.normal_equations(layout, q), parts.normal_equations(layout, q),
                     strict=True):
         np.testing.assert_array_equal(a, b)
+
+
+def test_fit_is_the_same_with_and_without_the_two_thread_split(trajectories, monkeypatch):
+    """Whether the logs run in two parts depends on the machine's load at the start; the
+    report must not (exact equality: each log is computed on its own either way)."""
+    from sea_opt.identify import lm
+
+    logs = make_logs(trajectories, seed=7)
+    reports = []
+    for free in (0.0, 2.0):
+        monkeypatch.setattr(lm, "free_cores", lambda free=free: free)
+        r = fit(logs[:3], logs[3:], FitSettings(k_s=TRUTH.k_s)).to_dict()
+        r.pop("elapsed_s", None)
+        reports.append(r)
+    assert reports[0] == reports[1]

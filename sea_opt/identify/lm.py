@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import functools
 import os
+import time
 from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -111,14 +112,19 @@ def _pool() -> ThreadPoolExecutor:
 
 
 def free_cores() -> float:
-    """Cores this process may use less the other runnable threads at this instant (Linux
-    /proc/loadavg; elsewhere the 1-minute load average) [-]."""
+    """Cores this process may use less the other runnable threads now (Linux /proc/loadavg,
+    the least of three looks 5 ms apart, so a passing kernel thread does not count;
+    elsewhere the 1-minute load average) [-]."""
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (
         os.cpu_count() or 1)
     try:
-        with open("/proc/loadavg", encoding="ascii") as fh:
-            running = int(fh.read().split()[3].split("/")[0])
-        return float(cores - (running - 1))
+        running = []
+        for k in range(3):
+            if k:
+                time.sleep(0.005)
+            with open("/proc/loadavg", encoding="ascii") as fh:
+                running.append(int(fh.read().split()[3].split("/")[0]))
+        return float(cores - (min(running) - 1))
     except (OSError, ValueError, IndexError):
         pass
     try:

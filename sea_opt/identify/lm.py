@@ -7,7 +7,9 @@ group of q per log. Groups are independent (no log depends on two groups), so ea
 damping and accepts or rejects its own steps; a joint fit is the case of a single group.
 
 The Jacobian comes per log from one compiled program (forward mode through the rollout,
-`simulator.log_normal_equations`), whatever the layout: a new layout never recompiles.
+`simulator.log_normal_equations`), whatever the layout: a new layout never recompiles. Where
+a second core is idle when the fit starts, the logs run in two parts on two threads; each
+log's numbers are the same either way.
 """
 
 from __future__ import annotations

@@ -5,25 +5,31 @@ the sub-step h, and a force sensor whose quantum is close to a limit makes some 
 chaotic (a change of the last bit of the state flips a quantized reading and the limit
 cycle after it). A verdict read off one float32 run at one step size therefore moves with
 the step. This module makes every reported verdict and metric independent of the
-screening step:
+screening step, scenario by scenario:
 
-1. screen: every design once, float32, `verify.substeps` sub-steps per control period;
-2. confirm: every design the screen rejects, every one whose screened margin lies within
-   `verify.screen_band` of its limit (g > −band, g = value/limit − 1; the exact spectral-radius
-   margins need only 1e-4 of clearance), every passing design
-   when rollout objectives order the front, and every design of the verified front, again in
-   float64 at `verify.reference_substeps` (fixed, independent of verify.substeps), over
-   `verify.reference_runs` runs that differ only in their sensor draw: the quantizer's phase
-   (where its steps sit relative to zero force, uniform over one quantum) and the noise.
+1. screen: every design once, float32, `verify.substeps` sub-steps per control period; the
+   spectral radii (sampled loop, coupled loop) are computed exactly in float64 for every
+   design and need no confirmation;
+2. confirm: a scenario of a design is rerun in float64 at `verify.reference_substeps` (fixed,
+   independent of verify.substeps) over `verify.reference_runs` runs that differ only in their
+   sensor draw (the quantizer's phase, uniform over one quantum, and the noise) when
+   - one of its margins lies within `verify.screen_band` of its limit (|g| < band,
+     g = value/limit − 1), is NaN, or its screened run diverged; or
+   - it orders the front (a rollout objective's scenario) and the design may pass;
+   unless the design clearly fails (a margin above +band, or an exact radius margin above 0);
+   then every scenario of every design of the verified front (and of any design the caller
+   names, `front_rows`) until those hold confirmed scenarios only.
    The reported metric is the mean over the runs; its spread (standard deviation over runs)
    is reported for the static error, and a margin whose mean lies within two standard
    errors (2 sd/√runs) of zero is reported as marginal.
 
-Only confirmed values are written (pareto.csv, time_domain_rejected.csv); a design left at
-its screened value is one the screen put clearly inside every limit. The summary reports the
-largest |g_screen − g_confirmed| over the confirmed designs, the measured screen error:
-where it exceeds the band a design left at its screened value could be misjudged, and the
-summary says so. Units: SI inside (N, m, s; rotary N m, rad).
+A scenario left at its screened value is one the screen put more than the band inside every
+limit of it (or a design the screen put more than the band past a limit). Only confirmed
+values reach pareto.csv and time_domain_rejected.csv. The summary reports, per margin, the
+largest |g_screen − g_confirmed| over the confirmed margins the screen put inside their
+limit, and whether a confirmed margin screened past +band came back passing: where either
+happens a design left at its screened value could be misjudged, and the summary says so.
+Units: SI inside (N, m, s; rotary N m, rad).
 """
 
 from __future__ import annotations
@@ -31,6 +37,17 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+
+from .objectives import VERIFY_OBJECTIVES
+
+EXACT_MARGINS = ("rollout_sampled_stability", "coupled_stability")
+"""Margins computed without time stepping (spectral radii of the linear sampled loop and of
+actuator + load), in float64 for every design: the same at any sub-step, never confirmed."""
+
+BATCH_DESIGNS = 128
+"""Designs per batch of the confirmation (× reference_runs runs): every batch has this fixed
+shape, so a design's confirmed numbers are bitwise the same whichever designs share its
+batch, and one compiled program per scenario serves every confirmation round."""
 
 
 def reference_keys(keys: np.ndarray, runs: int) -> np.ndarray:
@@ -40,89 +57,39 @@ def reference_keys(keys: np.ndarray, runs: int) -> np.ndarray:
         .ravel().astype(np.uint32)
 
 
-def _mean_runs(roll: dict, n: int, runs: int) -> dict:
-    """Per scenario and metric: the mean over the runs of each design (status: OR; bools:
-    any), keeping inf/NaN where a run has them."""
+def scenario_margins(vs) -> dict[str, list[int]]:
+    """Columns of vs.constraint_names that each of vs.scenarios decides."""
+    from_name = {"rollout_step_overshoot": "step", "rollout_step_settling": "step",
+                 "rollout_sine_amplitude": "sine", "rollout_static_error": "stiction",
+                 "rollout_impedance": "impedance"}
+    return {sc: [j for j, n in enumerate(vs.constraint_names) if from_name.get(n) == sc]
+            for sc in vs.scenarios}
+
+
+def clearly_failing(vs, G_screen: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """Rows the screen puts past a limit beyond doubt: an exact margin above 0 (the sampled
+    loop's from `radius`, whatever a screened run did) or a time-stepped one above
+    +screen_band."""
+    G = np.array(G_screen, float, copy=True)
+    names = list(vs.constraint_names)
+    G[:, names.index("rollout_sampled_stability")] = np.asarray(radius, float) - 1.0
+    exact = np.array([n in EXACT_MARGINS for n in names])
+    return np.any(G > np.where(exact, 0.0, vs.screen_band), axis=1)
+
+
+def scenario_needs(vs, G_screen: np.ndarray, radius: np.ndarray,
+                   diverged: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Per scenario: the rows whose screened run of it must be confirmed (see the module
+    docstring). radius: float64 spectral radius of the sampled loop; diverged: per scenario,
+    True where the screened run diverged."""
+    fail = clearly_failing(vs, G_screen, radius)
+    ordering = {VERIFY_OBJECTIVES[o][3] for o in vs.objectives}
     out = {}
-    for name, r in roll.items():
-        agg = {}
-        for f, a in r.items():
-            a = np.asarray(a).reshape(n, runs)
-            if f == "status":
-                agg[f] = np.bitwise_or.reduce(a.astype(np.int64), axis=1)
-            elif a.dtype == bool:
-                agg[f] = a.any(axis=1)
-            else:
-                agg[f] = a.astype(float).mean(axis=1)
-        out[name] = agg
+    for sc, cols in scenario_margins(vs).items():
+        near = ~(np.abs(G_screen[:, cols]) >= vs.screen_band)  # within the band, or NaN
+        need = near.any(axis=1) | np.asarray(diverged[sc], bool) | (sc in ordering)
+        out[sc] = need & ~fail
     return out
-
-
-def _runs_of(roll: dict, n: int, runs: int, j: int) -> dict:
-    return {name: {f: np.asarray(a).reshape(n, runs)[:, j] for f, a in r.items()}
-            for name, r in roll.items()}
-
-
-def confirm_columns(vs, cols: dict[str, np.ndarray], keys: np.ndarray, rollout_columns,
-                    margins_and_metrics) -> dict:
-    """Float64 rollouts at the reference step over `vs.reference_runs` runs per design;
-    `rollout_columns` and `margins_and_metrics` are the time-domain stage's own
-    (sea_opt.verify passes them in, so this module does not import it).
-
-    Returns {"roll": mean metrics per scenario (as verify.rollout_columns), "radius",
-    "G": margins of the mean metrics, "met": verify metrics, "sd": per-margin standard
-    deviation over runs (n × margins), "static_error_spread": sd of the static error [N]}."""
-    runs = vs.reference_runs
-    n = int(np.asarray(keys).size)
-    rep = {k: np.repeat(np.asarray(v), runs) for k, v in cols.items()}
-    ctl = dataclasses.replace(vs.controller, substeps=vs.reference_substeps)
-    sensor = dataclasses.replace(vs.sensor,
-                                 random_quantizer_phase=(vs.sensor.quantization_N > 0
-                                                         or vs.sensor.deflection_resolution_m
-                                                         > 0))
-    roll, radius, _ = rollout_columns(vs, rep, reference_keys(keys, runs),
-                                      controller=ctl, dtype=np.float64, sensor=sensor)
-    radius = np.asarray(radius).reshape(n, runs)[:, 0]  # the linear loop: the same every run
-    mean = _mean_runs(roll, n, runs)
-    G, met = margins_and_metrics(vs, mean, radius, cols)
-    per_run = np.stack([margins_and_metrics(vs, _runs_of(roll, n, runs, j), radius,
-                                            cols)[0] for j in range(runs)], axis=0)
-    # Spread over the runs of the finite margins (a margin infinite in some run has none).
-    ok = np.isfinite(per_run)
-    cnt = ok.sum(axis=0)
-    x = np.where(ok, per_run, 0.0)
-    mu = x.sum(axis=0) / np.maximum(cnt, 1)
-    var = (np.where(ok, per_run - mu, 0.0) ** 2).sum(axis=0) / np.maximum(cnt, 1)
-    sd = np.where(cnt > 1, np.sqrt(var), 0.0)
-    spread = np.full(n, np.nan)
-    if "stiction" in roll:
-        e = np.asarray(roll["stiction"]["max_error_N"], float).reshape(n, runs)
-        spread = e.std(axis=1)
-    return {"roll": mean, "radius": radius, "G": G, "met": met, "sd": sd,
-            "static_error_spread": spread}
-
-
-EXACT_MARGINS = ("rollout_sampled_stability", "coupled_stability")
-"""Margins the screen computes without time stepping (spectral radii of the linear sampled
-loop: the same at any sub-step count); only their float32 rounding separates screen and
-confirmation, so they need only EXACT_MARGIN_BAND of clearance."""
-
-EXACT_MARGIN_BAND = 1e-4
-"""Clearance [-] an exact margin needs to skip confirmation: far above float32's rounding of a
-spectral radius near 1 (about 1e-6 after the repeated squarings), far below any limit's scale."""
-
-
-def needs_confirmation(vs, G_screen: np.ndarray) -> np.ndarray:
-    """Rows the screen does not put clearly inside every limit: a failing or NaN margin, a
-    time-stepped margin above −screen_band or an exact one (EXACT_MARGINS) above
-    −EXACT_MARGIN_BAND, or (with rollout objectives) any passing design."""
-    band = np.array([EXACT_MARGIN_BAND if n in EXACT_MARGINS else vs.screen_band
-                     for n in vs.constraint_names])
-    clear = np.all(G_screen <= -band, axis=1)
-    need = ~clear
-    if vs.objectives:
-        need |= np.all(G_screen <= 0, axis=1)
-    return need
 
 
 def marginal_mask(vs, G: np.ndarray, sd: np.ndarray) -> np.ndarray:
@@ -131,35 +98,104 @@ def marginal_mask(vs, G: np.ndarray, sd: np.ndarray) -> np.ndarray:
     return np.isfinite(G) & (np.abs(G) <= 2.0 * se) & (se > 0)
 
 
-def merge(vs, G_screen: np.ndarray, met_screen: dict, rows: np.ndarray, conf: dict,
-          state: dict | None = None) -> dict:
-    """Screened results with the confirmed rows `rows` replaced (state: a previous merge to
-    extend). Returns {"G", "met", "confirmed" (bool per row), "marginal" (n × margins),
-    "screen_error_max" (largest |g_screen − g_confirmed|, finite pairs)}."""
-    n = G_screen.shape[0]
-    if state is None:
-        met = {k: np.array(v, dtype=np.asarray(v).dtype, copy=True) for k, v in met_screen.items()}
-        met["static_error_spread"] = np.full(n, np.nan)
-        state = {"G": np.array(G_screen, float, copy=True), "met": met,
-                 "confirmed": np.zeros(n, bool),
-                 "marginal": np.zeros(G_screen.shape, bool), "diffs": []}
-    if rows.size:
-        state["G"][rows] = conf["G"]
-        for k, v in conf["met"].items():
-            dest = state["met"][k]
-            if dest.dtype != np.asarray(v).dtype:
-                state["met"][k] = dest = dest.astype(np.result_type(dest, np.asarray(v)))
-            dest[rows] = v
-        state["met"]["static_error_spread"][rows] = conf["static_error_spread"]
-        state["confirmed"][rows] = True
-        state["marginal"][rows] = marginal_mask(vs, conf["G"], conf["sd"])
-        a, b = G_screen[rows], conf["G"]
-        ok = np.isfinite(a) & np.isfinite(b)
-        state["diffs"].append(np.abs(np.where(ok, a, 0.0) - np.where(ok, b, 0.0)).max(axis=0)
-                              if a.size else
-                              np.zeros(G_screen.shape[1]))
-    d = np.max(np.stack(state["diffs"]), axis=0) if state["diffs"] else \
-        np.zeros(G_screen.shape[1])
-    state["screen_error_max"] = d
-    return state
+def reference_settings(vs):
+    """(controller, sensor) of the confirmation: vs.reference_substeps sub-steps; a quantizing
+    sensor draws its quantizer phase per run."""
+    ctl = dataclasses.replace(vs.controller, substeps=vs.reference_substeps)
+    quantized = vs.sensor.quantization_N > 0 or vs.sensor.deflection_resolution_m > 0
+    return ctl, dataclasses.replace(vs.sensor, random_quantizer_phase=quantized)
 
+
+def _run_dtype(field: str, a) -> type:
+    if np.asarray(a).dtype == bool:
+        return bool
+    return np.int64 if field == "status" else float
+
+
+class Confirmation:
+    """Screened rollouts of n designs and the float64 confirmations merged into them.
+
+    screen: scenario → metric → (n,) screened values; radius: (n,) float64 spectral radius;
+    rollout_columns, margins_and_metrics: sea_opt.verify's (passed in, so this module does
+    not import it)."""
+
+    def __init__(self, vs, cols: dict, keys: np.ndarray, screen: dict, radius: np.ndarray,
+                 rollout_columns, margins_and_metrics):
+        self.vs, self.cols, self.keys = vs, cols, np.asarray(keys)
+        self.screen, self.radius = screen, np.asarray(radius, float)
+        self._roll, self._margins = rollout_columns, margins_and_metrics
+        n, runs = self.keys.size, vs.reference_runs
+        self.G_screen, _ = margins_and_metrics(vs, screen, self.radius, cols)
+        self.done = {sc: np.zeros(n, bool) for sc in vs.scenarios}
+        self.runs = {sc: {f: np.zeros((n, runs), _run_dtype(f, a)) for f, a in r.items()}
+                     for sc, r in screen.items()}
+        self.counts = {sc: 0 for sc in vs.scenarios}
+
+    def confirm(self, sc: str, rows: np.ndarray) -> None:
+        """Float64 reference runs of scenario `sc` for `rows` not confirmed yet."""
+        rows = np.asarray(rows, np.int64)
+        rows = rows[~self.done[sc][rows]]
+        if rows.size == 0:
+            return
+        vs, runs = self.vs, self.vs.reference_runs
+        rep = {k: np.repeat(np.asarray(v)[rows], runs) for k, v in self.cols.items()}
+        ctl, sensor = reference_settings(vs)
+        roll, _, _ = self._roll(vs, rep, reference_keys(self.keys[rows], runs),
+                                controller=ctl, dtype=np.float64, sensor=sensor,
+                                scenarios=(sc,), batch=BATCH_DESIGNS * runs, with_radius=False)
+        for f, a in roll[sc].items():
+            self.runs[sc][f][rows] = np.asarray(a).reshape(rows.size, runs)
+        self.done[sc][rows] = True
+        self.counts[sc] += int(rows.size)
+
+    def _roll_of(self, pick) -> dict:
+        """scenario → metric → (n,): confirmed (pick(runs array) over the run axis) where
+        done, screened elsewhere."""
+        out = {}
+        for sc, r in self.screen.items():
+            d = self.done[sc]
+            out[sc] = {f: np.where(d, pick(f, self.runs[sc][f]), np.asarray(a))
+                       for f, a in r.items()}
+        return out
+
+    def state(self) -> dict:
+        """{"G", "met", "confirmed" (every scenario of the row confirmed), "confirmed_by_scenario",
+        "marginal", "screen_error_max", "screen_band_holds"} of the merged results."""
+        vs, n, runs = self.vs, self.keys.size, self.vs.reference_runs
+
+        def mean(f, a):
+            if f == "status":
+                return np.bitwise_or.reduce(a, axis=1)
+            if a.dtype == bool:
+                return a.any(axis=1)
+            return a.mean(axis=1)
+
+        G, met = self._margins(vs, self._roll_of(mean), self.radius, self.cols)
+        per_run = np.stack([self._margins(vs, self._roll_of(lambda f, a, j=j: a[:, j]),
+                                          self.radius, self.cols)[0] for j in range(runs)])
+        ok = np.isfinite(per_run)
+        cnt = ok.sum(axis=0)
+        mu = np.where(ok, per_run, 0.0).sum(axis=0) / np.maximum(cnt, 1)
+        var = (np.where(ok, per_run - mu, 0.0) ** 2).sum(axis=0) / np.maximum(cnt, 1)
+        sd = np.where(cnt > 1, np.sqrt(var), 0.0)
+        spread = np.full(n, np.nan)
+        if "stiction" in self.done:
+            d = self.done["stiction"]
+            spread[d] = self.runs["stiction"]["max_error_N"][d].std(axis=1)
+        met["static_error_spread"] = spread
+        done_m = np.zeros(G.shape, bool)
+        for sc, cols in scenario_margins(vs).items():
+            done_m[:, cols] = self.done[sc][:, None]
+        Gs = self.G_screen
+        fin = np.isfinite(Gs) & np.isfinite(G) & done_m
+        inside = fin & (Gs <= 0)
+        err = np.where(inside, np.abs(Gs - G), 0.0).max(axis=0) if n else np.zeros(G.shape[1])
+        past = fin & (Gs > vs.screen_band) & (G <= 0)
+        exact = np.array([c in EXACT_MARGINS for c in vs.constraint_names])
+        holds = bool(np.all(err[~exact] < vs.screen_band) and not past.any())
+        conf = np.all(np.stack(list(self.done.values()), axis=1), axis=1) if self.done else \
+            np.ones(n, bool)
+        return {"G": G, "met": met, "confirmed": conf,
+                "confirmed_by_scenario": dict(self.counts),
+                "marginal": marginal_mask(vs, G, sd) & done_m,
+                "screen_error_max": err, "screen_band_holds": holds}

@@ -28,8 +28,8 @@ depend on which other designs are verified. Units: SI inside (N, m, s; rotary N 
 
 from __future__ import annotations
 
-import dataclasses
 import math
+import threading
 from dataclasses import dataclass
 from functools import partial
 
@@ -408,10 +408,16 @@ class VerifyResult:
     marginal: np.ndarray | None = None
     """(rows × margins) True where a confirmed margin lies within two standard errors of 0."""
     screen_error_max: np.ndarray | None = None
-    """Per margin: largest |g_screen − g_confirmed| over the confirmed designs."""
+    """Per margin: largest |g_screen − g_confirmed| over the confirmed margins the screen put
+    inside their limit."""
     noise_keys: np.ndarray | None = None
     """Sensor-noise key of each row (noise seeded by fold_in(seed, key)); None: the flat
     grid indices `index` are the keys (grid designs). Off-grid designs carry theirs here."""
+    confirmed_by_scenario: dict | None = None
+    """Designs whose float64 confirmation ran, per scenario."""
+    screen_band_holds: bool | None = None
+    """False where a confirmed margin shows the screen's error reaching verify.screen_band
+    (sea_opt.confirm.Confirmation.state)."""
 
     def lookup(self, index: np.ndarray) -> np.ndarray:
         """Rows of `index` in this result (−1 where a design was not verified)."""
@@ -446,10 +452,12 @@ def run_rollouts(s, vs: VerifySettings, index: np.ndarray, keep_trajectory: bool
 def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
                     keep_trajectory: bool = False, progress=None, *,
                     controller: Controller | None = None, dtype=np.float32,
-                    scenarios: tuple[str, ...] | None = None, sensor: Sensor | None = None):
+                    scenarios: tuple[str, ...] | None = None, sensor: Sensor | None = None,
+                    batch: int | None = None, with_radius: bool = True):
     """The [verify] scenarios of designs given as `plant_columns` (rollouts in `dtype`, padded
-    batches of vs.chunk_size; design i's sensor noise seeded by fold_in(seed, keys[i])).
-    `controller`, `scenarios` and `sensor` default to the settings' own.
+    batches of vs.chunk_size, or of exactly `batch` designs each; design i's sensor noise
+    seeded by fold_in(seed, keys[i])). `controller`, `scenarios` and `sensor` default to the
+    settings' own; with_radius=False skips the spectral radius (returned empty).
     progress: a sea_opt.progress.Progress told of each batch (designs x scenarios), or None.
 
     Returns (dict scenario → metric name → array, spectral radius, trajectories)."""
@@ -460,10 +468,14 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
     gains = model.Gains(K_p=np.asarray(cols["K_p"], dtype), K_d=np.asarray(cols["K_d"], dtype))
     n = keys.size
     chunk = n if keep_trajectory else min(vs.chunk_size, max(n, 1))
+    if batch is not None:
+        chunk = int(batch)
+    elif n > chunk:  # equal batches: no batch padded far beyond what it holds
+        chunk = -(-n // -(-n // chunk))
     limits = Limits(saturation=True, spring_travel_m=jnp.asarray(dtype(vs.spring_travel)),
                     motor_envelope=vs.motor_envelope)
     out: dict[str, dict] = {}
-    trajs: dict[str, object] = {}
+    trajs: dict[str, list] = {}
     radius = []
     batches = []
     for start in range(0, n, chunk):
@@ -472,7 +484,8 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
         p = jax.tree_util.tree_map(lambda x, sl=sl: x[sl], plant)  # numpy: no device ops
         g = jax.tree_util.tree_map(lambda x, sl=sl: x[sl], gains)
         batches.append((m, p, g, keys[sl]))
-        radius.append(np.asarray(_radius(p, g, controller))[:m])
+        if with_radius:
+            radius.append(np.asarray(_radius(p, g, controller))[:m])
     for name in (vs.scenarios if scenarios is None else scenarios):
         parts = []
         for m, p, g, k in batches:
@@ -485,13 +498,16 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
             if progress is not None:
                 progress.update(m)
             if keep_trajectory:
-                trajs[name] = jax.device_get(traj)
+                trajs.setdefault(name, []).append(jax.tree_util.tree_map(
+                    lambda x, m=m: np.asarray(x)[:m], jax.device_get(traj)))
         if parts:
             out[name] = {f: np.concatenate([q[f] for q in parts]) for f in parts[0]}
         else:  # no design to roll out (nothing feasible): empty columns, same names
             out[name] = {f: np.empty(0, dtype=dtype) for f in _ROLLOUT_FIELDS}
             out[name]["status"] = np.empty(0, dtype=np.int32)
             out[name]["spring_limit_hit"] = np.empty(0, dtype=bool)
+    trajs = {name: jax.tree_util.tree_map(lambda *x: np.concatenate(x), *parts)
+             for name, parts in trajs.items()}
     return out, np.concatenate(radius) if radius else np.empty(0), trajs
 
 
@@ -581,30 +597,40 @@ def with_coupled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> dict
                 coupled_worst_stiffness=k_e)
 
 
+def sampled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> np.ndarray:
+    """Float64 spectral radius of the sampled linear loop of every design (one batch)."""
+    if np.asarray(cols["K_p"]).size == 0:
+        return np.empty(0)
+    plant = Plant(**{k: jnp.asarray(cols[k], jnp.float64) for k in ("m_m", "b_m", "k_s",
+                                                                     "F_sat", "V_sat")})
+    gains = model.Gains(K_p=jnp.asarray(cols["K_p"], jnp.float64),
+                        K_d=jnp.asarray(cols["K_d"], jnp.float64))
+    return np.asarray(_radius(plant, gains, vs.controller), float)
+
+
 def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
                        front_rows=None, progress=None) -> dict:
-    """Screen designs (float32, vs.controller.substeps), confirm those near or past a limit
-    (sea_opt.confirm), then confirm `front_rows(G, metrics, passed)` (rows of the front the
-    merged result gives) until the front holds confirmed designs only.
+    """Screen designs (float32, vs.controller.substeps), confirm the scenarios near or past a
+    limit or ordering the front (sea_opt.confirm), then every scenario of
+    `front_rows(G, metrics, passed)` (rows the merged result gives) until those hold
+    confirmed scenarios only.
 
-    Returns sea_opt.confirm.merge's state plus "radius" and "timings"."""
+    Returns sea_opt.confirm.Confirmation.state() plus "radius" and "timings"."""
     import time
-
 
     t0 = time.perf_counter()
     cols = with_coupled_radius(vs, cols)
-    roll, radius, _ = rollout_columns(vs, cols, keys, progress=progress)
-    G_s, met_s = margins_and_metrics(vs, roll, radius, cols)
+    roll, _, _ = rollout_columns(vs, cols, keys, progress=progress, with_radius=False)
+    radius = sampled_radius(vs, cols)
     t1 = time.perf_counter()
-
-    def run(rows, state):
-        sub = {k: np.asarray(v)[rows] for k, v in cols.items()}
-        conf = confirm.confirm_columns(vs, sub, keys[rows], rollout_columns,
-                                       margins_and_metrics)
-        return confirm.merge(vs, G_s, met_s, rows, conf, state)
-
-    state = run(np.flatnonzero(confirm.needs_confirmation(vs, G_s)), None)
-    for _ in range(G_s.shape[0] + 1):
+    c = confirm.Confirmation(vs, cols, keys, roll, radius, rollout_columns,
+                             margins_and_metrics)
+    diverged = {sc: (np.asarray(r["status"]).astype(np.int64) & STATUS_DIVERGED) != 0
+                for sc, r in roll.items()}
+    for sc, need in confirm.scenario_needs(vs, c.G_screen, radius, diverged).items():
+        c.confirm(sc, np.flatnonzero(need))
+    state = c.state()
+    for _ in range(c.keys.size + 1):
         if front_rows is None:
             break
         passed = np.all(state["G"] <= 0, axis=1)
@@ -612,7 +638,9 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
         rows = rows[~state["confirmed"][rows]]
         if rows.size == 0:
             break
-        state = run(rows, state)
+        for sc in vs.scenarios:
+            c.confirm(sc, rows)
+        state = c.state()
     state["timings"] = {"verify_screen_s": t1 - t0,
                         "verify_confirm_s": time.perf_counter() - t1}
     state["radius"] = radius
@@ -620,10 +648,11 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
 
 
 def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
-           front_index: np.ndarray, quiet: bool = True) -> VerifyResult:
+           front_index: np.ndarray, quiet: bool = True, prepare: bool = True) -> VerifyResult:
     """Select the designs, screen and confirm their rollouts (sea_opt.confirm), and return
     their metrics, margins and verdicts (quiet=False: a progress line on stderr for the
-    screen, sea_opt.progress)."""
+    screen, sea_opt.progress; prepare: compile `design_trajectories`' programs alongside,
+    `prepare_trajectory_programs`)."""
     import time
 
     t0 = time.perf_counter()
@@ -631,13 +660,19 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
     t1 = time.perf_counter()
     cols = _plants(s, index)
     keys = np.asarray(index, dtype=np.int64).astype(np.uint32)
+    if prepare and index.size:
+        prepare_trajectory_programs(vs)
+
+    cf_rows = np.flatnonzero(np.isin(index, front_index))
 
     def front_rows(G, met, passed):
+        # The verified front (pareto.csv) and the closed-form front's rejected designs
+        # (time_domain_rejected.csv): every number written is confirmed.
         vr = VerifyResult(mode=mode, index=index, metrics=met, margins=G,
                           constraint_names=vs.constraint_names, passed=passed, settings=vs,
                           timings={})
         front, _ = verified_front(s, vr)
-        return vr.lookup(front)
+        return np.union1d(vr.lookup(front), cf_rows[~passed[cf_rows]])
 
     with Progress(f"{s.config['study']['name']}: time domain", total=index.size *
                   len(vs.scenarios), unit="rollouts", quiet=quiet) as bar:
@@ -648,6 +683,8 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
                         constraint_names=vs.constraint_names, passed=np.all(G <= 0, axis=1),
                         settings=vs, confirmed=st["confirmed"], marginal=st["marginal"],
                         screen_error_max=st["screen_error_max"],
+                        confirmed_by_scenario=st["confirmed_by_scenario"],
+                        screen_band_holds=st["screen_band_holds"],
                         timings={"verify_select_s": t1 - t0, "verify_rollouts_s": t2 - t1,
                                  **st["timings"]})
 
@@ -710,6 +747,42 @@ def trajectories(s, vs: VerifySettings, index: np.ndarray) -> dict:
     return design_trajectories(s, vs, ic, values, keys)
 
 
+TRAJECTORY_BATCH = 256
+"""Designs per batch of `design_trajectories` (padded): one fixed shape, so its programs can
+be compiled before the designs are known (`prepare_trajectory_programs`)."""
+
+_preparing: list[threading.Thread] = []
+
+
+def prepare_trajectory_programs(vs: VerifySettings) -> None:
+    """Start compiling `design_trajectories`' programs (every scenario, float64, the
+    reference step, TRAJECTORY_BATCH designs) in a background thread: one call on placeholder
+    designs fills jax's cache, so the call on the drawn designs only runs. Returns at once;
+    `design_trajectories` waits for it. Errors there are left to the real call to raise."""
+    ctl, sensor = confirm.reference_settings(vs)
+    n = TRAJECTORY_BATCH
+    one = np.ones(n)
+    cols = {"m_m": one, "b_m": one, "k_s": 1e3 * one, "F_sat": 1e3 * one, "V_sat": one,
+            "K_p": one, "K_d": 0.01 * one}
+
+    def work():
+        try:
+            rollout_columns(vs, cols, np.zeros(n, np.uint32), keep_trajectory=True,
+                            controller=ctl, dtype=np.float64, sensor=sensor, batch=n)
+        except Exception:  # noqa: BLE001  (the real call reports it)
+            pass
+
+    th = threading.Thread(target=work, name="sea-opt-trajectory-compile", daemon=True)
+    th.start()
+    _preparing.append(th)
+
+
+def wait_for_trajectory_programs() -> None:
+    """Join the threads `prepare_trajectory_programs` started."""
+    while _preparing:
+        _preparing.pop().join()
+
+
 def design_trajectories(s, vs: VerifySettings, combo: np.ndarray, values: np.ndarray,
                         keys: np.ndarray) -> dict:
     """Per-sample trajectories of a few designs given as (pair index, values = (k_s [N/m or
@@ -730,12 +803,12 @@ def design_trajectories(s, vs: VerifySettings, combo: np.ndarray, values: np.nda
     # sensor's quantizer phase drawn from the run's key.
 
     ref_keys = confirm.reference_keys(np.asarray(keys, dtype=np.uint32), vs.reference_runs)
-    ctl = dataclasses.replace(vs.controller, substeps=vs.reference_substeps)
-    quantized = vs.sensor.quantization_N > 0 or vs.sensor.deflection_resolution_m > 0
-    sensor = dataclasses.replace(vs.sensor, random_quantizer_phase=quantized)
+    ctl, sensor = confirm.reference_settings(vs)
+    wait_for_trajectory_programs()
     roll, radius, trajs = rollout_columns(vs, cols, ref_keys[::vs.reference_runs],
                                           keep_trajectory=True, controller=ctl,
-                                          dtype=np.float64, sensor=sensor)
+                                          dtype=np.float64, sensor=sensor,
+                                          batch=TRAJECTORY_BATCH)
     out = {name: {k: np.asarray(getattr(t, k)) for k in t.__dataclass_fields__}
            for name, t in trajs.items()}
     out["F_sat"] = cols["F_sat"]
@@ -831,11 +904,14 @@ def _confirmation_summary(vr: VerifyResult) -> dict:
     if vr.confirmed is None:
         return {}
     err = {n: float(x) for n, x in zip(vr.constraint_names, vr.screen_error_max, strict=True)}
-    over = [n for n, x in err.items()
-            if x > (confirm.EXACT_MARGIN_BAND if n in confirm.EXACT_MARGINS else vs.screen_band)]
+    holds = vr.screen_band_holds
+    if holds is None:
+        holds = all(x < vs.screen_band for n, x in err.items() if n not in confirm.EXACT_MARGINS)
+    holds = holds or int((~vr.confirmed).sum()) == 0
     marg = vr.marginal.any(axis=1) if vr.marginal is not None else np.zeros(vr.index.size, bool)
     return {
         "confirmed": int(vr.confirmed.sum()), "screened_only": int((~vr.confirmed).sum()),
+        "confirmed_by_scenario": vr.confirmed_by_scenario or {},
         "marginal": int(marg.sum()),
         "marginal_passed": int((marg & vr.passed).sum()),
         "marginal_by_margin": {n: int(vr.marginal[:, j].sum())
@@ -843,13 +919,17 @@ def _confirmation_summary(vr: VerifyResult) -> dict:
                                if vr.marginal is not None and vr.marginal[:, j].any()},
         "screen_margin_error_max": err,
         "screen_band": vs.screen_band,
-        "screen_band_holds": not over or int((~vr.confirmed).sum()) == 0,
-        "note": ("every reported metric and verdict is the float64 confirmation's "
+        "screen_band_holds": bool(holds),
+        "note": ("confirmed: every scenario of the design rerun in float64 "
                  f"({vs.reference_substeps} sub-steps per period, mean of "
-                 f"{vs.reference_runs} runs over the sensor quantizer phase and noise) except "
-                 "for designs the float32 screen put clearly inside every limit (margin below "
-                 f"-{vs.screen_band:g}, or -{confirm.EXACT_MARGIN_BAND:g} for the exact "
-                 "spectral-radius margins); marginal: a margin within two standard errors of 0"
-                 + ("" if not over else "; WARNING: the screen's margin error exceeded the "
-                    "band for " + ", ".join(over) + ": a screened-only design may be misjudged")),
+                 f"{vs.reference_runs} runs over the sensor quantizer phase and noise); "
+                 "every design of pareto.csv and time_domain_rejected.csv is. A scenario is "
+                 "left at its float32 screen only where the screen put every margin of it "
+                 f"more than {vs.screen_band:g} inside its limit, or the design more than "
+                 f"{vs.screen_band:g} past a limit (spectral radii: exact, float64); "
+                 "screen_margin_error_max: largest |g_screen - g_confirmed| over confirmed "
+                 "margins screened inside their limit; marginal: a margin within two standard "
+                 "errors of 0"
+                 + ("" if holds else "; WARNING: the screen's error reached the band: a "
+                    "screened-only design may be misjudged")),
     }

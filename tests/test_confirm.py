@@ -36,17 +36,27 @@ def near_limit(tmp_path_factory):
 
 def test_verdicts_do_not_move_with_the_screen_step(near_limit):
     s, vs, cols, keys = near_limit
-    out = {}
+    out, full = {}, {}
     for n in (1, 4):
         v = dataclasses.replace(vs, controller=dataclasses.replace(vs.controller, substeps=n))
         out[n] = verify.screen_and_confirm(v, cols, keys)
+        full[n] = verify.screen_and_confirm(v, cols, keys,
+                                            front_rows=lambda G, met, ok: np.arange(len(ok)))
     a, b = out[1], out[4]
-    # Every design sits within the band of the static-error limit, so all are confirmed and
-    # their reported numbers are the confirmation's: bitwise the same at either screen step.
-    assert a["confirmed"].all() and b["confirmed"].all()
-    np.testing.assert_array_equal(a["G"], b["G"])
-    for k in a["met"]:
+    # Every design sits within the band of the static-error limit, so every ramp is
+    # confirmed, and the verdicts and the ramp's numbers are the confirmation's: bitwise the
+    # same at either screen step. (The step scenario, clear of its limit, may stay screened.)
+    assert a["confirmed_by_scenario"]["stiction"] == b["confirmed_by_scenario"]["stiction"] \
+        == keys.size
+    np.testing.assert_array_equal(np.all(a["G"] <= 0, axis=1), np.all(b["G"] <= 0, axis=1))
+    for k in ("static_error", "static_error_spread"):
         np.testing.assert_array_equal(a["met"][k], b["met"][k])
+    # Rows the caller names (the front) are confirmed in every scenario: every number the
+    # same at either screen step.
+    assert full[1]["confirmed"].all() and full[4]["confirmed"].all()
+    np.testing.assert_array_equal(full[1]["G"], full[4]["G"])
+    for k in full[1]["met"]:
+        np.testing.assert_array_equal(full[1]["met"][k], full[4]["met"][k])
     j = vs.constraint_names.index("rollout_static_error")
     assert (a["G"][:, j] > 0).any() and (a["G"][:, j] <= 0).any()  # the limit splits them
     # The screens themselves disagree (the step-size dependence this removes).
@@ -62,10 +72,11 @@ def test_confirmed_static_error_within_its_band_of_a_finer_reference(near_limit)
     statistical band the confirmation states: 3 combined standard errors (a 3-sigma bound on
     the difference of two independent means), plus 1 % for the step's first-order error."""
     s, vs, cols, keys = near_limit
-    a = verify.screen_and_confirm(vs, cols, keys)
+    every = lambda G, met, ok: np.arange(len(ok))  # noqa: E731  (confirm every scenario)
+    a = verify.screen_and_confirm(vs, cols, keys, front_rows=every)
     fine = dataclasses.replace(vs, reference_substeps=4 * vs.reference_substeps,
                                reference_runs=8, screen_band=np.inf)
-    b = verify.screen_and_confirm(fine, cols, keys + np.uint32(7919))
+    b = verify.screen_and_confirm(fine, cols, keys + np.uint32(7919), front_rows=every)
     ea, eb = a["met"]["static_error"], b["met"]["static_error"]
     se = np.sqrt(a["met"]["static_error_spread"] ** 2 / vs.reference_runs
                  + b["met"]["static_error_spread"] ** 2 / fine.reference_runs)
@@ -75,19 +86,30 @@ def test_confirmed_static_error_within_its_band_of_a_finer_reference(near_limit)
                                atol=0.01)
 
 
-def test_exact_margins_need_only_their_rounding_band():
-    """A spectral-radius margin is the same at any sub-step count, so a design that is
-    clearly inside every time-stepped limit is not re-run for a radius 1e-3 below 1, but is
-    for one within 1e-4 (float32's rounding of the radius is about 1e-6)."""
+def test_only_the_scenarios_near_a_limit_are_rerun():
+    """A scenario is rerun in float64 only where one of its margins lies within the band of
+    its limit (either side), is NaN, or its screened run diverged, or where it orders the
+    front; a design the screen puts past +band on any limit, or whose exact spectral radius
+    is at least 1, is rejected without reruns. Hand-built margins, band 0.5."""
     from sea_opt import confirm
 
-    names = ("rollout_step_overshoot", "rollout_sampled_stability", "coupled_stability")
-    vs = dataclasses.make_dataclass("VS", ["constraint_names", "screen_band", "objectives"])(
-        names, 0.5, ())
-    G = np.array([[-0.9, -1e-3, -0.2],     # clear: exact margins beyond 1e-4
-                  [-0.9, -5e-5, -0.2],     # sampled radius within 1e-4 of 1: confirm
-                  [-0.9, -1e-3, -5e-5],    # coupled radius within 1e-4 of 1: confirm
-                  [-0.4, -0.9, -0.9],      # overshoot within the 0.5 band: confirm
-                  [-0.9, 0.01, -0.9]])     # failing: confirm
-    np.testing.assert_array_equal(confirm.needs_confirmation(vs, G),
-                                  [False, True, True, True, True])
+    names = ("rollout_sampled_stability", "rollout_step_overshoot", "rollout_static_error")
+    VS = dataclasses.make_dataclass("VS", ["constraint_names", "screen_band", "objectives",
+                                           "scenarios"])
+    vs = VS(names, 0.5, (), ("step", "stiction"))
+    G = np.array([[-0.1, -0.9, -0.9],     # clear inside both: nothing rerun
+                  [-0.1, -0.4, -0.9],     # overshoot within the band: step only
+                  [-0.1, -0.9, 0.3],      # static error just past its limit: stiction only
+                  [-0.1, -0.9, 0.7],      # static error past +band: rejected, nothing rerun
+                  [-0.1, -0.4, np.nan],   # NaN static error: both
+                  [np.inf, -0.9, -0.9],   # a screened run diverged (radius below 1): step
+                  [0.01, -0.4, -0.4]])    # radius above 1 (exact): rejected, nothing rerun
+    radius = np.array([0.9] * 6 + [1.01])
+    diverged = {"step": np.array([0, 0, 0, 0, 0, 1, 0], bool), "stiction": np.zeros(7, bool)}
+    need = confirm.scenario_needs(vs, G, radius, diverged)
+    np.testing.assert_array_equal(need["step"], [0, 1, 0, 0, 1, 1, 0])
+    np.testing.assert_array_equal(need["stiction"], [0, 0, 1, 0, 1, 0, 0])
+    # With the static error as an objective, every design that may pass reruns the ramp.
+    need = confirm.scenario_needs(dataclasses.replace(vs, objectives=("rollout_static_error",)),
+                                  G, radius, diverged)
+    np.testing.assert_array_equal(need["stiction"], [1, 1, 1, 0, 1, 1, 0])

@@ -159,7 +159,8 @@ class Confirmation:
         return out
 
     def state(self) -> dict:
-        """{"G", "met", "confirmed" (every scenario of the row confirmed), "confirmed_by_scenario",
+        """{"G", "met", "confirmed" (every scenario of the row confirmed),
+        "confirmed_by_scenario" (reruns per scenario), "scenario_confirmed" (scenario → rows),
         "marginal", "screen_error_max", "screen_band_holds"} of the merged results."""
         vs, n, runs = self.vs, self.keys.size, self.vs.reference_runs
 
@@ -197,5 +198,6 @@ class Confirmation:
             np.ones(n, bool)
         return {"G": G, "met": met, "confirmed": conf,
                 "confirmed_by_scenario": dict(self.counts),
+                "scenario_confirmed": {sc: d.copy() for sc, d in self.done.items()},
                 "marginal": marginal_mask(vs, G, sd) & done_m,
                 "screen_error_max": err, "screen_band_holds": holds}

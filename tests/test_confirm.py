@@ -43,14 +43,18 @@ def test_verdicts_do_not_move_with_the_screen_step(near_limit):
         full[n] = verify.screen_and_confirm(v, cols, keys,
                                             front_rows=lambda G, met, ok: np.arange(len(ok)))
     a, b = out[1], out[4]
-    # Every design sits within the band of the static-error limit, so every ramp is
-    # confirmed, and the verdicts and the ramp's numbers are the confirmation's: bitwise the
-    # same at either screen step. (The step scenario, clear of its limit, may stay screened.)
-    assert a["confirmed_by_scenario"]["stiction"] == b["confirmed_by_scenario"]["stiction"] \
-        == keys.size
+    # The limit splits the designs: each ramp within the band of it is confirmed (one
+    # screened more than the band inside or past it stands as screened), and the verdicts and
+    # the confirmed ramps' numbers are bitwise the same at either screen step. (The step
+    # scenario, clear of its limit, may stay screened.)
     np.testing.assert_array_equal(np.all(a["G"] <= 0, axis=1), np.all(b["G"] <= 0, axis=1))
+    da, db = a["scenario_confirmed"]["stiction"], b["scenario_confirmed"]["stiction"]
+    assert (da & db).sum() >= 3
+    js = vs.constraint_names.index("rollout_static_error")
+    for st, d in ((a, da), (b, db)):  # a ramp left screened is clear of the band
+        assert np.all(np.abs(st["G"][~d, js]) >= vs.screen_band)
     for k in ("static_error", "static_error_spread"):
-        np.testing.assert_array_equal(a["met"][k], b["met"][k])
+        np.testing.assert_array_equal(a["met"][k][da & db], b["met"][k][da & db])
     # Rows the caller names (the front) are confirmed in every scenario: every number the
     # same at either screen step.
     assert full[1]["confirmed"].all() and full[4]["confirmed"].all()

@@ -10,7 +10,9 @@
    adds, the file size, and the time a headless Chromium takes from opening the file to the
    page's ready flag (every view drawn), when chromium and chromedriver are installed.
 
-Run: flock /tmp/sea-opt-bench.lock python benchmarks/bench_plots.py [--skip-1e6]
+With --base DIR, DIR's code (another checkout) runs the README command the same way in the
+same run, interleaved with this tree's, so both meet the same machine load.
+Run: flock /tmp/sea-opt-bench.lock python benchmarks/bench_plots.py [--skip-1e6] [--base DIR]
 Numbers depend on the machine's load: state it with them.
 """
 
@@ -31,8 +33,8 @@ ROOT = Path(__file__).resolve().parents[1]
 STUDY = ROOT / "studies" / "robinson1999.toml"
 
 
-def _run(out: Path, cache: Path, overrides: list[str] = ()) -> dict:
-    env = {**os.environ, "SEA_OPT_CACHE_DIR": str(cache), "PYTHONPATH": str(ROOT)}
+def _run(out: Path, cache: Path, overrides: list[str] = (), tree: Path = ROOT) -> dict:
+    env = {**os.environ, "SEA_OPT_CACHE_DIR": str(cache), "PYTHONPATH": str(tree)}
     cmd = [sys.executable, "-m", "sea_opt.cli", "run", str(STUDY), "--out", str(out), "--quiet"]
     for o in overrides:
         cmd += ["--set", o]
@@ -44,7 +46,9 @@ def _run(out: Path, cache: Path, overrides: list[str] = ()) -> dict:
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
     t = json.loads((out / "summary.json").read_text())["timings"]
     return {"wall_s": round(wall, 2), "cpu_s": round(cpu, 2),
-            "plots_s": round(t["plots_s"], 2), "total_s_in_process": round(t["total_s"], 2)}
+            "plots_s": round(t["plots_s"], 2), "total_s_in_process": round(t["total_s"], 2),
+            "verify_rollouts_s": round(t.get("verify_rollouts_s", 0.0), 2),
+            "verify_confirm_s": round(t.get("verify_confirm_s", 0.0), 2)}
 
 
 def _build(folder: Path) -> dict:
@@ -94,13 +98,21 @@ def _open_time(page: Path) -> dict | str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--skip-1e6", action="store_true", help="only the README's main command")
+    ap.add_argument("--base", type=Path, default=None,
+                    help="another checkout (e.g. `git worktree add /tmp/base <commit>`): its "
+                         "README command is timed the same way in the same run, interleaved")
     args = ap.parse_args()
     sys.path.insert(0, str(ROOT))
     res: dict = {"load_average": os.getloadavg(), "cpus": os.cpu_count()}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         cache = tmp / "xla"
+        if args.base is not None:
+            res["base_cold_empty_cache"] = _run(tmp / "base_cold", tmp / "xla_base",
+                                                tree=args.base)
         res["robinson1999_cold_empty_cache"] = _run(tmp / "cold", cache)
+        if args.base is not None:
+            res["base_cache_filled"] = _run(tmp / "base_warm", tmp / "xla_base", tree=args.base)
         res["robinson1999_cache_filled"] = _run(tmp / "warm", cache)
         res["robinson1999_report"] = _build(tmp / "warm")
         res["robinson1999_report"]["open"] = _open_time(tmp / "warm" / "report.html")

@@ -10,7 +10,9 @@ persistent compilation cache of sea_opt.commands):
 - cold, empty cache: the first run on a machine (XLA compilation included);
 - cold, cache filled: a later `sea-opt run` of the same study (compiled programs loaded);
 - warm: a second call in the same process (same shapes).
+With --base DIR another checkout's stage is timed the same way first (before/after).
 Run: flock /tmp/sea-opt-bench.lock python benchmarks/bench_verify.py [--set key=value ...]
+[--base DIR]
 """
 
 from __future__ import annotations
@@ -28,6 +30,14 @@ STUDY = Path(__file__).resolve().parents[1] / "studies" / "robinson1999.toml"
 OVERRIDES = ["spring.k_s_count=1000", "verify.max_candidates=100000"]
 
 
+def _has_prepare(verify) -> bool:
+    """Whether this tree's verify() compiles the trajectory programs alongside (not wanted
+    here: this benchmark draws no trajectories)."""
+    import inspect
+
+    return "prepare" in inspect.signature(verify.verify).parameters
+
+
 def measure(overrides: list[str]) -> dict:
     """Both stages, twice in this process (cold, warm)."""
     from sea_opt.commands import enable_x64
@@ -42,12 +52,15 @@ def measure(overrides: list[str]) -> dict:
         t0 = time.perf_counter()
         res = sweep.run_sweep(s, collect_feasible=s.verify.max_candidates)
         t1 = time.perf_counter()
-        vr = verify.verify(s, s.verify, res.feasible_index, res.front_index)
+        vr = verify.verify(s, s.verify, res.feasible_index, res.front_index,
+                           **({"prepare": False} if _has_prepare(verify) else {}))
         t2 = time.perf_counter()
         out[label] = {"closed_form_s": t1 - t0, "time_domain_s": t2 - t1,
                       "screen_s": vr.timings["verify_screen_s"],
                       "confirm_s": vr.timings["verify_confirm_s"],
-                      "confirmed": int(vr.confirmed.sum())}
+                      "confirmed": int(vr.confirmed.sum()),
+                      "reruns": getattr(vr, "confirmed_by_scenario", None)
+                      or {"every scenario": int(vr.confirmed.sum())}}
     steps = sum(s.verify.controller.steps(getattr(s.verify, n).horizon_s)
                 for n in s.verify.scenarios)
     ctl = s.verify.controller
@@ -62,17 +75,34 @@ def main() -> None:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--base", type=Path, default=None,
+                    help="another checkout: its stage is timed the same way in the same run")
     args = ap.parse_args()
     if args.child:
         print(json.dumps(measure(args.set)))
         return
+    trees = [("this tree", Path(__file__).resolve().parents[1])]
+    if args.base is not None:
+        trees.insert(0, ("base", args.base.resolve()))
+    for name, tree in trees:
+        print(f"== {name}: {tree}")
+        report(_runs(tree, args.set))
+
+
+def _runs(tree: Path, overrides: list[str]) -> list[dict]:
+    """Two fresh processes of `measure` with `tree`'s code, sharing one empty cache."""
     runs = []
     with tempfile.TemporaryDirectory() as cache:
-        env = dict(os.environ, SEA_OPT_CACHE_DIR=cache)
+        env = dict(os.environ, SEA_OPT_CACHE_DIR=cache, PYTHONPATH=str(tree))
         for _ in range(2):
-            cmd = [sys.executable, __file__, "--child"] + [f"--set={x}" for x in args.set]
+            cmd = [sys.executable, __file__, "--child"] + [f"--set={x}" for x in overrides]
             out = subprocess.run(cmd, env=env, check=True, capture_output=True, text=True)
             runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
+    return runs
+
+
+def report(runs: list[dict]) -> None:
+    """Print the table of one tree's runs."""
     r = runs[0]
     print(f"robinson1999, k_s_count 1000: {r['candidates']} candidates, {r['verified']} verified "
           f"({r['mode']}); {r['scenarios']} scenarios, {r['steps']} control steps per design, "
@@ -88,8 +118,9 @@ def main() -> None:
               f"{r['verified'] * r['steps'] / tv:24.3g} {t['screen_s']:11.2f} "
               f"{t['confirm_s']:12.2f}")
     print(f"screen = the stage before confirmation (float32, {r['substeps']} sub-steps, one run "
-          f"per design); confirm = float64 re-runs of {runs[0]['warm']['confirmed']} designs "
-          f"at verify.reference_substeps over verify.reference_runs runs (sea_opt.confirm)")
+          f"per design); confirm = float64 re-runs at verify.reference_substeps over "
+          f"verify.reference_runs runs (sea_opt.confirm), designs per scenario: "
+          f"{runs[0]['warm']['reruns']}")
 
 
 if __name__ == "__main__":

@@ -117,3 +117,29 @@ def test_only_the_scenarios_near_a_limit_are_rerun():
     need = confirm.scenario_needs(dataclasses.replace(vs, objectives=("rollout_static_error",)),
                                   G, radius, diverged)
     np.testing.assert_array_equal(need["stiction"], [1, 1, 1, 0, 1, 1, 0])
+
+
+def test_a_design_confirms_the_same_whichever_designs_share_its_batch(near_limit):
+    """The confirmation runs in batches of one fixed shape, so a design's float64 numbers do
+    not depend on which other designs the screen sent with it (what keeps pareto.csv
+    byte-identical across screen settings); padded trajectory batches give the unpadded
+    trajectories."""
+    from sea_opt import confirm
+
+    s, vs, cols, keys = near_limit
+    ctl, sensor = confirm.reference_settings(vs)
+
+    def run(rows, **kw):
+        sub = {k: np.asarray(v)[rows] for k, v in cols.items()}
+        return verify.rollout_columns(vs, sub, keys[rows], controller=ctl, dtype=np.float64,
+                                      sensor=sensor, **kw)
+
+    a, _, _ = run(np.arange(6), batch=8)
+    b, _, _ = run(np.array([4, 1]), batch=8)
+    for f in a["stiction"]:
+        np.testing.assert_array_equal(a["stiction"][f][[4, 1]], b["stiction"][f])
+    _, _, t1 = run(np.arange(6), keep_trajectory=True)
+    _, _, t2 = run(np.arange(6), keep_trajectory=True, batch=4)  # two batches, one padded
+    for name in t1:
+        assert t2[name].F_l.shape == t1[name].F_l.shape == (6, t1[name].t.shape[1])
+        np.testing.assert_allclose(t2[name].F_l, t1[name].F_l, rtol=1e-12, atol=1e-9)

@@ -28,6 +28,7 @@ depend on which other designs are verified. Units: SI inside (N, m, s; rotary N 
 
 from __future__ import annotations
 
+import atexit
 import math
 import threading
 from dataclasses import dataclass
@@ -660,7 +661,7 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
     t1 = time.perf_counter()
     cols = _plants(s, index)
     keys = np.asarray(index, dtype=np.int64).astype(np.uint32)
-    if prepare and index.size:
+    if prepare and index.size and s.config["outputs"]["plots"]:
         prepare_trajectory_programs(vs)
 
     cf_rows = np.flatnonzero(np.isin(index, front_index))
@@ -773,6 +774,8 @@ def prepare_trajectory_programs(vs: VerifySettings) -> None:
             pass
 
     th = threading.Thread(target=work, name="sea-opt-trajectory-compile", daemon=True)
+    if not _preparing:
+        atexit.register(wait_for_trajectory_programs)  # never exit mid-compile
     th.start()
     _preparing.append(th)
 

@@ -667,13 +667,14 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
     cf_rows = np.flatnonzero(np.isin(index, front_index))
 
     def front_rows(G, met, passed):
-        # The verified front (pareto.csv) and the closed-form front's rejected designs
-        # (time_domain_rejected.csv): every number written is confirmed.
+        # The verified front (pareto.csv) and the closed-form front (its rejected designs
+        # are time_domain_rejected.csv; verify_vs_closed_form.png draws all of it): every
+        # number written or drawn is confirmed.
         vr = VerifyResult(mode=mode, index=index, metrics=met, margins=G,
                           constraint_names=vs.constraint_names, passed=passed, settings=vs,
                           timings={})
         front, _ = verified_front(s, vr)
-        return np.union1d(vr.lookup(front), cf_rows[~passed[cf_rows]])
+        return np.union1d(vr.lookup(front), cf_rows)
 
     with Progress(f"{s.config['study']['name']}: time domain", total=index.size *
                   len(vs.scenarios), unit="rollouts", quiet=quiet) as bar:

@@ -24,6 +24,7 @@ import numpy as np  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator  # noqa: E402
 
 from ..objectives import OBJECTIVES  # noqa: E402
+from ..report import page as report_page  # noqa: E402
 from ..report.data import requirement  # noqa: E402
 
 COLORS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b")
@@ -276,6 +277,7 @@ def draw_all(out: Path, s, res, intervals, chosen, curves, front_f=None,
     sea_opt.sweep.ChosenDesigns; `front_f`: the front's grid designs (default: the sweep's
     front); `refined_f`: with [refine], the merged front's refined designs."""
     files = []
+    report_page.prepare()  # report.html's plotly bundle packs while the figures draw
     labels = design_names(s, chosen)
     name = s.config["study"]["name"]
     verify_cfg = s.config.get("verify") if isinstance(s.config.get("verify"), dict) else None

@@ -10,6 +10,7 @@ import gzip
 import html
 import json
 import os
+import threading
 from importlib import resources
 from pathlib import Path
 
@@ -45,6 +46,26 @@ def _plotly_packed() -> str:
     return pack(js.read_bytes())
 
 
+_packing: list[threading.Thread] = []
+
+
+def prepare() -> None:
+    """Start packing plotly.js in a background thread (zlib works outside the GIL, so it
+    overlaps the figures drawn meanwhile); `render` waits for it. Returns at once."""
+    if _packing or _plotly_packed.cache_info().currsize:
+        return
+    th = threading.Thread(target=_quiet_pack, name="sea-opt-plotly-pack", daemon=True)
+    th.start()
+    _packing.append(th)
+
+
+def _quiet_pack() -> None:
+    try:
+        _plotly_packed()
+    except UserError:  # plotly missing: `render` raises it where it is needed
+        pass
+
+
 def _asset(name: str) -> str:
     return resources.files(__package__).joinpath(name).read_text(encoding="utf-8")
 
@@ -53,6 +74,8 @@ def render(d: dict) -> str:
     """The whole page as text."""
     payload = pack(json.dumps(d, separators=(",", ":"), allow_nan=False).encode())
     title = html.escape(f"sea-opt report: {d['study']}")
+    while _packing:
+        _packing.pop().join()
     td = ("<div id='verdict'></div><div id='rollouts' class='grid4'>"
           + "".join(f"<div id='roll-{n}' class='curve'></div>"
                     for n in ("step", "sine", "impedance", "stiction")) + "</div>")

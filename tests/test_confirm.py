@@ -143,3 +143,28 @@ def test_a_design_confirms_the_same_whichever_designs_share_its_batch(near_limit
     for name in t1:
         assert t2[name].F_l.shape == t1[name].F_l.shape == (6, t1[name].t.shape[1])
         np.testing.assert_allclose(t2[name].F_l, t1[name].F_l, rtol=1e-12, atol=1e-9)
+
+
+def test_the_written_rows_do_not_move_with_the_screen_step(near_limit):
+    """The stage as a study runs it (sea_opt.verify.verify): the verified front, the closed-
+    form front's rejected designs and every number of theirs (pareto.csv and
+    time_domain_rejected.csv) are bitwise the same at 1 and 4 screen sub-steps, and every
+    scenario of those designs is confirmed."""
+    s, vs, _, _ = near_limit
+    res = sweep.run_sweep(s, collect_feasible=1000)
+    out = {}
+    for n in (1, 4):
+        v = dataclasses.replace(vs, controller=dataclasses.replace(vs.controller, substeps=n))
+        vr = verify.verify(s, v, res.feasible_index, res.front_index, prepare=False)
+        front, _ = verify.verified_front(s, vr)
+        rej = vr.index[~vr.passed]
+        rows = vr.lookup(np.union1d(front, rej[np.isin(rej, res.front_index)]))
+        assert vr.confirmed[rows].all()
+        out[n] = (front, rows, vr)
+    (f1, r1, a), (f4, r4, b) = out[1], out[4]
+    np.testing.assert_array_equal(f1, f4)
+    np.testing.assert_array_equal(r1, r4)
+    assert f1.size and (~a.passed).any()
+    np.testing.assert_array_equal(a.margins[r1], b.margins[r4])
+    for k in a.metrics:
+        np.testing.assert_array_equal(a.metrics[k][r1], b.metrics[k][r4])

@@ -610,11 +610,11 @@ def sampled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> np.ndarra
 
 
 def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
-                       front_rows=None, progress=None) -> dict:
+                       front_rows=None, progress=None, after_screen=None) -> dict:
     """Screen designs (float32, vs.controller.substeps), confirm the scenarios near or past a
     limit or ordering the front (sea_opt.confirm), then every scenario of
     `front_rows(G, metrics, passed)` (rows the merged result gives) until those hold
-    confirmed scenarios only.
+    confirmed scenarios only. after_screen: called once the screen is done (or None).
 
     Returns sea_opt.confirm.Confirmation.state() plus "radius" and "timings"."""
     import time
@@ -624,6 +624,8 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
     roll, _, _ = rollout_columns(vs, cols, keys, progress=progress, with_radius=False)
     radius = sampled_radius(vs, cols)
     t1 = time.perf_counter()
+    if after_screen is not None:
+        after_screen()
     c = confirm.Confirmation(vs, cols, keys, roll, radius, rollout_columns,
                              margins_and_metrics)
     diverged = {sc: (np.asarray(r["status"]).astype(np.int64) & STATUS_DIVERGED) != 0
@@ -661,8 +663,9 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
     t1 = time.perf_counter()
     cols = _plants(s, index)
     keys = np.asarray(index, dtype=np.int64).astype(np.uint32)
-    if prepare and index.size and s.config["outputs"]["plots"]:
-        prepare_trajectory_programs(vs)
+    # The trajectory programs compile while the confirmation runs (after the screen, whose
+    # own compilation they would compete with).
+    prepare = prepare and index.size and s.config["outputs"]["plots"]
 
     cf_rows = np.flatnonzero(np.isin(index, front_index))
 
@@ -678,7 +681,9 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
 
     with Progress(f"{s.config['study']['name']}: time domain", total=index.size *
                   len(vs.scenarios), unit="rollouts", quiet=quiet) as bar:
-        st = screen_and_confirm(vs, cols, keys, front_rows, progress=bar)
+        st = screen_and_confirm(vs, cols, keys, front_rows, progress=bar,
+                                after_screen=(lambda: prepare_trajectory_programs(vs))
+                                if prepare else None)
     G = st["G"]
     t2 = time.perf_counter()
     return VerifyResult(mode=mode, index=index, metrics=st["met"], margins=G,

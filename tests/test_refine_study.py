@@ -171,7 +171,9 @@ def test_verify_designs_matches_the_grid_path(tmp_path):
     s = sweep.setup(load_config(p), p)
     index = np.array([15, 39, 50], dtype=np.int64)
     cols = verify._plants(s, index)
-    st = verify.screen_and_confirm(s.verify, cols, index.astype(np.uint32))
+    # Every scenario confirmed, as verify_designs confirms every refined design's.
+    st = verify.screen_and_confirm(s.verify, cols, index.astype(np.uint32),
+                                   front_rows=lambda G, met, ok: np.arange(len(ok)))
     G, met = st["G"], st["met"]
     combo, values = refine.grid_values(s.space, index)
     vr = refine_study.verify_designs(s, s.verify, combo, values)

@@ -9,7 +9,7 @@ constraint margins and the status text (sea_opt.kernel), then, with a time-domai
 their units (rotary studies: N_m, N_m_per_rad, kg_m2). Floats are written as the shortest
 text that reads back to the same float64 (sea_opt.io.format_float): same inputs, same bytes.
 
-`s` below is a study setup (sea_opt.sweep.Setup): space, config, rotary, problem, axes,
+`s` below is a study setup (sea_opt.study.setup.Setup): space, config, rotary, problem, axes,
 constraint_names.
 """
 

@@ -99,7 +99,7 @@ class VerifySettings:
     impedance_max: float
     spring_travel: float
     objectives: tuple[str, ...] = ()
-    """Rollout metrics (sweep_config.VERIFY_OBJECTIVES) added to the verified front's
+    """Rollout metrics (sea_opt.objectives.VERIFY_OBJECTIVES) added to the verified front's
     objectives."""
     reference_substeps: int = 32
     """Sub-steps per control period of the float64 confirmation (sea_opt.confirm)."""

@@ -274,7 +274,7 @@ def design_names(s, chosen) -> list[str]:
 def draw_all(out: Path, s, res, intervals, chosen, curves, front_f=None,
              refined_f=None) -> list[str]:
     """Every figure of a finished sweep into `out`; returns the file names. `chosen`: a
-    sea_opt.sweep.ChosenDesigns; `front_f`: the front's grid designs (default: the sweep's
+    sea_opt.study.chosen.ChosenDesigns; `front_f`: the front's grid designs (default: the sweep's
     front); `refined_f`: with [refine], the merged front's refined designs."""
     files = []
     report_page.prepare()  # report.html's plotly bundle packs while the figures draw

@@ -1,4 +1,4 @@
-"""Figures of a study's [task] (computed by sea_opt.task_study; nothing computed here).
+"""Figures of a study's [task] (computed by sea_opt.study.task_outputs; nothing computed here).
 
 - task_torque_speed.png: the motor torque-speed demand of the chosen designs over one cycle of
   each profile, over the motor's envelope (voltage line and torque limit, four quadrants).
@@ -104,7 +104,7 @@ def spring_figure(path: Path, sp: dict) -> None:
 
 
 def draw_all(out: Path, r) -> list[str]:
-    """Draw the task figures of sea_opt.task_study.TaskResults `r` into `out`."""
+    """Draw the task figures of sea_opt.study.task_outputs.TaskResults `r` into `out`."""
     files = []
     if r.demand:
         torque_speed_figure(out / "task_torque_speed.png", r.demand)

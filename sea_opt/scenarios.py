@@ -11,6 +11,11 @@ position x_l [m] and velocity v_l [m/s] through `signals(t)`.
 - `Chirp`: linear sweep f0_hz → f1_hz over the horizon; load fixed.
 - `Recorded`: F_d interpolated linearly from a recorded (t, F_d) series; load fixed.
 - `LoadMotion`: free end, F_d = 0, imposed x_l = amplitude_m · sin(2π f t) (eq 6, impedance).
+- `LoadRelease`: a load mass (sea_opt.rollout_records.Load) on the spring's output, clamped
+  while the actuator holds hold_N against it, released at release_s with F_d = 0 after: the
+  load-coupled loop's stability seen in the time domain (the force decays or grows).
+- `WallImpact`: a free load mass pushed by a force step amplitude_N onto a wall gap_m away
+  (the Load's stiffness and damping, engaged while the mass is past the wall).
 
 `settle_s` starts the steady-state window over which the window metrics (RMS and largest
 tracking error, amplitude and phase at the command frequency, saturation ratio) are taken.
@@ -36,7 +41,8 @@ from ._types import TWO_PI, Array
 from .errors import UserError
 from .io import parse_float_column, read_csv_table
 
-SCENARIO_KINDS = ("step", "ramp", "sine", "chirp", "recorded", "load-motion")
+SCENARIO_KINDS = ("step", "ramp", "sine", "chirp", "recorded", "load-motion",
+                  "load-release", "wall-impact")
 """Names accepted by `make_scenario` and `sea-opt simulate --scenario`."""
 
 
@@ -99,6 +105,9 @@ class _Base:
     """Amplitude and phase are measured at `reference_frequency` over whole periods."""
     has_step: ClassVar[bool] = False
     """Rise, overshoot and settling are measured against `step_level`."""
+    couples_load: ClassVar[bool] = False
+    """A load mass (Load) is a state of the plant; `signals` then gives x_l = v_l = 0 and
+    the load's motion is the rollout's."""
 
 
 @_register
@@ -242,6 +251,83 @@ class LoadMotion(_Base):
                 self.amplitude_m * w * jnp.cos(w * t))
 
 
+@_register
+@dataclass(frozen=True)
+class LoadRelease(_Base):
+    """A load mass on the output, clamped at x_l = 0 while F_d = hold_N [N]; from the first
+    control instant at or after release_s [s] the clamp is gone (the mass moves in its
+    environment, the Load's k_e and b_e about x_l = 0) and F_d = 0."""
+
+    hold_N: float
+    release_s: float
+    horizon_s: float
+    settle_s: float = 0.0
+
+    couples_load: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        if not _concrete(self.hold_N, self.release_s):
+            return  # rebuilt from PyTree leaves (traced): validated when first made
+        _check("LoadRelease", "hold_N", self.hold_N)
+        _check("LoadRelease", "release_s", self.release_s, positive=True)
+        self._check_common()
+        if self.release_s >= self.horizon_s:
+            raise ValueError(f"LoadRelease.release_s ({self.release_s}) must be inside the "
+                             f"horizon ({self.horizon_s} s)")
+
+    def held(self, t: Array) -> Array:
+        """Whether the load is clamped at time t (a control instant) [bool]."""
+        return t < self.release_s
+
+    wall: ClassVar[bool] = False
+    """The environment acts at every position (about x_l = 0), not only past a wall."""
+
+    def signals(self, t: Array) -> tuple[Array, Array, Array]:
+        zero = jnp.zeros_like(t)
+        f = jnp.where(t < self.release_s, jnp.asarray(self.hold_N, t.dtype), zero)
+        return f, zero, zero
+
+
+@_register
+@dataclass(frozen=True)
+class WallImpact(_Base):
+    """F_d = amplitude_N [N] from t = 0 on a free load mass at rest at x_l = 0; a wall at
+    x_l = gap_m [m] (≥ 0) pushes back with the Load's k_e (x_l − gap_m) + b_e v_l while the
+    mass is past it. Rise, overshoot and settling are measured against amplitude_N."""
+
+    amplitude_N: float
+    gap_m: float
+    horizon_s: float
+    settle_s: float = 0.0
+
+    couples_load: ClassVar[bool] = True
+    has_step: ClassVar[bool] = True
+    wall: ClassVar[bool] = True
+
+    def __post_init__(self) -> None:
+        if not _concrete(self.amplitude_N, self.gap_m):
+            return  # rebuilt from PyTree leaves (traced): validated when first made
+        _check("WallImpact", "amplitude_N", self.amplitude_N)
+        if self.amplitude_N == 0:
+            raise ValueError("WallImpact.amplitude_N must be non-zero (rise and settling are "
+                             "measured relative to it)")
+        _check("WallImpact", "gap_m", self.gap_m, non_negative=True)
+        self._check_common()
+
+    start_s: ClassVar[float] = 0.0
+
+    @property
+    def step_level(self) -> float:
+        return self.amplitude_N
+
+    def held(self, t: Array) -> Array:
+        return jnp.zeros(jnp.shape(t), bool)
+
+    def signals(self, t: Array) -> tuple[Array, Array, Array]:
+        zero = jnp.zeros_like(t)
+        return jnp.full_like(t, self.amplitude_N), zero, zero
+
+
 @partial(jax.tree_util.register_dataclass, data_fields=["t_s", "F_d_N"],
          meta_fields=["horizon_s", "settle_s"])
 @dataclass(frozen=True)
@@ -291,13 +377,14 @@ def _check_periods(owner: str, s: Sine | LoadMotion) -> None:
                          f"frequency_hz ({s.frequency_hz})")
 
 
-Scenario = Step | Ramp | Sine | Chirp | Recorded | LoadMotion
+Scenario = Step | Ramp | Sine | Chirp | Recorded | LoadMotion | LoadRelease | WallImpact
 
 
 def make_scenario(kind: str, **params) -> Scenario:
     """Build a scenario by name (one of SCENARIO_KINDS); unknown names and keys raise ValueError."""
     classes = {"step": Step, "ramp": Ramp, "sine": Sine, "chirp": Chirp,
-               "recorded": Recorded, "load-motion": LoadMotion}
+               "recorded": Recorded, "load-motion": LoadMotion,
+               "load-release": LoadRelease, "wall-impact": WallImpact}
     if kind not in classes:
         raise ValueError(f"unknown scenario {kind!r}; expected one of {', '.join(SCENARIO_KINDS)}")
     cls = classes[kind]

@@ -13,6 +13,7 @@ import scipy.stats
 
 from sea_opt import model
 from sea_opt import rollout as ro
+from sea_opt import rollout_noise as rn
 from sea_opt import scenarios as sc
 from sea_opt.errors import UserError
 from sea_opt.hardware import Plant
@@ -344,7 +345,7 @@ def test_packed_state_keeps_the_flag_and_rounds_half_an_ulp(rng):
         x = rng.normal(size=1000).astype(dtype)
         v = (rng.normal(size=1000) * 10.0 ** rng.integers(-8, 3, 1000)).astype(dtype)
         flag = rng.random(1000) < 0.5
-        x2, v2, f2 = ro._unpack_state(ro._pack_state(jnp.asarray(x), jnp.asarray(v),
+        x2, v2, f2 = rn.unpack_state(rn.pack_state(jnp.asarray(x), jnp.asarray(v),
                                                      jnp.asarray(flag)))
         assert np.array_equal(np.asarray(f2), flag)
         assert np.array_equal(np.asarray(x2), x)
@@ -356,13 +357,13 @@ def test_packed_state_keeps_the_flag_and_rounds_half_an_ulp(rng):
             bits = np.array([0x7FFFFFFFFFFFFFFF, 0xFFFFFFFFFFFFFFFF, 0x7FF8000000000000],
                             np.uint64)
         bad = np.concatenate([bits.view(dtype), np.array([np.inf, -np.inf], dtype)])
-        _, vb, fb = ro._unpack_state(ro._pack_state(jnp.zeros(5, dtype), jnp.asarray(bad),
+        _, vb, fb = rn.unpack_state(rn.pack_state(jnp.zeros(5, dtype), jnp.asarray(bad),
                                                     jnp.ones(5, bool)))
         vb = np.asarray(vb)
         assert np.all(np.isnan(vb[:3])) and list(vb[3:]) == [np.inf, -np.inf]
         assert np.all(np.asarray(fb))
         # A mass at rest reads exactly zero, flagged or not (Karnopp's test is v == 0).
-        _, v0, f0 = ro._unpack_state(ro._pack_state(jnp.zeros(2, dtype), jnp.zeros(2, dtype),
+        _, v0, f0 = rn.unpack_state(rn.pack_state(jnp.zeros(2, dtype), jnp.zeros(2, dtype),
                                                     jnp.asarray([True, False])))
         assert np.all(np.asarray(v0) == 0) and list(np.asarray(f0)) == [True, False]
         # Unflagged values are rounded to nearest even on the coarser grid: no bias.
@@ -378,7 +379,7 @@ def test_polynomial_sincos_matches_numpy():
 
     for dtype, tol in ((np.float32, 3e-7), (np.float64, 2e-15)):
         u = (np.arange(1, 200_001) / 200_001).astype(dtype)
-        c, s = ro._sincos_turns(jnp.asarray(u))
+        c, s = rn.sincos_turns(jnp.asarray(u))
         w = 2 * np.pi * u.astype(np.float64)
         assert np.max(np.abs(np.asarray(c) - np.cos(w))) < tol
         assert np.max(np.abs(np.asarray(s) - np.sin(w))) < tol

@@ -187,3 +187,70 @@ def test_log_format_reads_back_through_the_log_loader(tmp_path):
     np.testing.assert_array_equal(log.F_m_cmd, data[:, 1])
     np.testing.assert_array_equal(log.F_l, data[:, 2])
     np.testing.assert_array_equal(log.x_m, data[:, 3])
+
+
+LOAD = ["--scenario", "load-release", "--amplitude-N", "100", "--release-s", "0.02",
+        "--duration-s", "0.2", "--load-mass-kg", "0.5", "--delay-samples", "1",
+        "--no-saturation"]
+
+
+def test_load_release_end_to_end(tmp_path, capsys):
+    """The CLI's load-release run is the library's, reports the coupled radius, and the
+    design file's [load] table gives the same bytes as the flags."""
+    from sea_opt import coupled
+    from sea_opt import rollout as ro
+    from sea_opt import scenarios as sc
+
+    out = tmp_path / "lr.csv"
+    assert main(["simulate", *DESIGN, *GAINS, *LOAD, "--out", str(out)]) == 0
+    said = capsys.readouterr().out
+    header, data = read(out)
+    plant = Plant(*(np.asarray([v], float) for v in (128.0, 635.0, 315e3, 1350.0, 0.25)))
+    g = model.gains_for(plant, np.asarray([2 * np.pi * 35]), 0.7)
+    r = float(coupled.radius(128.0, 635.0, 315e3, float(g.K_p[0]), float(g.K_d[0]), 0.5, 0.0,
+                             0.0, 1e-3, 0.0, 1))
+    assert f"coupled_radius={r:.6g} (UNSTABLE" in said
+    _, tr = ro.rollout(plant, model.Gains(np.asarray(g.K_p), np.asarray(g.K_d)),
+                       sc.LoadRelease(100.0, 0.02, horizon_s=0.2),
+                       ro.Controller(1000.0, 10, delay_samples=1),
+                       limits=ro.Limits(saturation=False), load=ro.Load(0.5),
+                       keep_trajectory=True)
+    np.testing.assert_allclose(data[:, 4], np.asarray(tr.F_l[0]), rtol=1e-12)
+    np.testing.assert_allclose(data[:, 8], np.asarray(tr.x_l[0]), rtol=1e-12)
+    assert np.all(data[:20, 8] == 0) and np.any(data[25:, 8] != 0)  # clamped, then free
+    # The design file's [load] table: the same bytes.
+    design = tmp_path / "d.toml"
+    design.write_text(TOML.format(K_p=float(g.K_p[0]), K_d=float(g.K_d[0]))
+                      .replace("coulomb_N = 10.0\nstiction_N = 20.0\n", "")
+                      + "[load]\nmass_kg = 0.5\n")
+    out2 = tmp_path / "lr2.csv"
+    flags = [a for a in LOAD if a not in ("--load-mass-kg", "0.5")]
+    assert main(["simulate", "--design", str(design), *flags, "--out", str(out2),
+                 "--quiet"]) == 0
+    np.testing.assert_allclose(read(out2)[1], data, rtol=1e-9)
+
+
+@pytest.mark.parametrize("extra, needle", [
+    (["--scenario", "load-release", "--amplitude-N", "10"], "--load-mass-kg"),
+    (["--scenario", "wall-impact", "--load-mass-kg", "1"], "--amplitude-N"),
+    (["--scenario", "load-release", "--amplitude-N", "10", "--load-mass-kg", "1",
+      "--release-s", "5"], "--release-s"),
+    ([*STEP[:4], "--backlash-arcmin", "3"], "--lead-mm"),
+])
+def test_load_and_drivetrain_flags_errors(tmp_path, capsys, extra, needle):
+    out = tmp_path / "x.csv"
+    assert main(["simulate", *DESIGN, *GAINS, "--duration-s", "0.1", *extra,
+                 "--out", str(out)]) == 2
+    assert needle in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_design_file_extra_tables_name_bad_keys(tmp_path, capsys):
+    design = tmp_path / "d.toml"
+    design.write_text(TOML.format(K_p=1.0, K_d=0.01) + "[load]\nmass_kg = -1.0\n")
+    out = tmp_path / "x.csv"
+    assert main(["simulate", "--design", str(design), *STEP, "--out", str(out)]) == 2
+    assert "load.mass_kg must be a positive" in capsys.readouterr().err
+    design.write_text(TOML.format(K_p=1.0, K_d=0.01) + "[transmission]\nbacklash_deg = 1.0\n")
+    assert main(["simulate", "--design", str(design), *STEP, "--out", str(out)]) == 2
+    assert "unknown key transmission.backlash_deg" in capsys.readouterr().err

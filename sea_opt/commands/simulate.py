@@ -18,6 +18,10 @@ from . import (
     positive_float,
     positive_int,
 )
+from .simulate_drivetrain import EXTRA_TABLES, coupled_report, drivetrain_and_load, extra_tables
+
+SCENARIO_KINDS = ("step", "ramp", "sine", "chirp", "recorded", "load-motion", "load-release",
+                  "wall-impact")
 
 HELP = "simulate one design in the time domain (sampled control, saturation, friction)"
 
@@ -54,9 +58,18 @@ DESCRIPTION = textwrap.dedent("""\
     A rotary design is simulated in rotary units throughout: forces are torques [N m],
     positions angles [rad] (the CSV columns and the --amplitude-N of a scenario included).
 
+      [load]     mass_kg, stiffness_N_per_m, damping_N_s_per_m (rotary: mass_kg_m2,
+                 stiffness_N_m_per_rad, damping_N_m_s_per_rad)       (load scenarios)
+      [transmission] backlash_mm (linear), backlash_arcmin (rotary; linear with lead_mm)
+      [spring]   table = "SPRING.csv" (relative to the design file)   (optional)
+
     Scenarios (--scenario): step, ramp, sine, chirp (fixed load, force command), recorded
     (--trajectory CSV with columns t [s], F_d [N]), load-motion (free end, zero force command,
-    imposed x_l sine of --amplitude-m, the impedance case).
+    imposed x_l sine of --amplitude-m, the impedance case), load-release (a load mass clamped
+    while the actuator holds --amplitude-N, released at --release-s with zero force command
+    after: the load-coupled loop's stability in the time domain; the summary prints the
+    coupled sampled loop's spectral radius for the same load), wall-impact (a force step of
+    --amplitude-N pushes a free load mass onto a wall --wall-gap-m away).
 
     Output (--out): columns t,F_d,F_m_cmd,F_m,F_l,F_l_meas,x_m,v_m,x_l (s, N, m, m/s), one row
     per control sample; with --log-format instead t,F_m_cmd,F_l,x_m with F_l as the sensor
@@ -117,12 +130,38 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--spring-travel-m", type=positive_float, default=math.inf,
                    help="spring deflection at the hard stop [m] (default: none)")
 
+    g = p.add_argument_group("drive train (backlash, nonlinear spring)")
+    g.add_argument("--backlash-mm", type=non_negative_float,
+                   help="total backlash at the spring (linear design) [mm] (default 0)")
+    g.add_argument("--backlash-arcmin", type=non_negative_float,
+                   help="total backlash at the gearbox output [arcmin]: rotary designs, or "
+                        "a linear one with --lead-mm (default 0)")
+    g.add_argument("--lead-mm", type=positive_float,
+                   help="ballscrew lead [mm/rev] behind the gearbox of --backlash-arcmin")
+    g.add_argument("--spring-table", metavar="SPRING.csv",
+                   help="nonlinear spring: columns deflection_m,force_N (rotary: "
+                        "deflection_rad,torque_N_m), monotone, interpolated; replaces k_s "
+                        "in the dynamics (k_s stays the linear checks' stiffness)")
+
+    g = p.add_argument_group("load (load-release, wall-impact)")
+    g.add_argument("--load-mass-kg", type=positive_float,
+                   help="load mass on the spring's output m_l [kg]")
+    g.add_argument("--environment-stiffness-N-per-m", type=non_negative_float,
+                   help="environment (or wall) stiffness k_e [N/m] (default 0: free mass)")
+    g.add_argument("--environment-damping-N-s-per-m", type=non_negative_float,
+                   help="environment (or wall) damping b_e [N s/m] (default 0)")
+    g.add_argument("--release-s", type=positive_float,
+                   help="load-release: when the clamp lets go [s] (default: a quarter of "
+                        "the horizon)")
+    g.add_argument("--wall-gap-m", type=non_negative_float,
+                   help="wall-impact: distance from the load to the wall [m] (default 0)")
+
     g = p.add_argument_group("scenario")
-    g.add_argument("--scenario", choices=("step", "ramp", "sine", "chirp", "recorded",
-                                          "load-motion"), default="step",
+    g.add_argument("--scenario", choices=SCENARIO_KINDS, default="step",
                    help="load case (default step)")
     g.add_argument("--amplitude-N", type=finite_float,
-                   help="force amplitude [N] (step, sine, chirp)")
+                   help="force amplitude [N] (step, sine, chirp; load-release: the held "
+                        "force; wall-impact: the push)")
     g.add_argument("--frequency-hz", type=positive_float, help="frequency [Hz] (sine, load-motion)")
     g.add_argument("--f0-hz", type=non_negative_float, help="chirp start frequency [Hz]")
     g.add_argument("--f1-hz", type=positive_float, help="chirp end frequency [Hz]")
@@ -163,11 +202,17 @@ def read_design(path: str | Path, row: int | None = None) -> tuple[dict, dict[st
     else:
         if row is not None:
             raise UserError(f"--row {row}: only with a CSV --design (pareto.csv)")
-        d, where = parse_design(_read_toml(p), p)
+        data = _read_toml(p)
+        extra = {t: data.pop(t) for t in EXTRA_TABLES if t in data}
+        d, where = parse_design(data, p)
+        extra_values, extra_where = extra_tables(extra, p, d.rotary)
+        where.update(extra_where)
     values = {k: getattr(d, k) for k in ("m_m", "b_m", "k_s", "F_sat", "V_sat", "K_p", "K_d",
                                          "coulomb", "stiction") if getattr(d, k) is not None}
     if "coulomb" not in where:
         values.pop("coulomb", None)
+    if p.suffix.lower() != ".csv":
+        values.update(extra_values)
     return values, where, d
 
 
@@ -191,6 +236,20 @@ def _design(args: argparse.Namespace) -> dict:
                                 f"is a rotary design: change the design file instead")
             values[name] = v
             where[name] = _FLAG[name]
+    for name, attr, flag, linear_only in (
+            ("m_l", "load_mass_kg", "--load-mass-kg", True),
+            ("k_e", "environment_stiffness_N_per_m", "--environment-stiffness-N-per-m", True),
+            ("b_e", "environment_damping_N_s_per_m", "--environment-damping-N-s-per-m", True),
+            ("backlash_mm", "backlash_mm", "--backlash-mm", True),
+            ("backlash_arcmin", "backlash_arcmin", "--backlash-arcmin", False),
+            ("lead_mm", "lead_mm", "--lead-mm", True),
+            ("spring_table", "spring_table", "--spring-table", False)):
+        v = getattr(args, attr)
+        if v is not None:
+            if rotary and linear_only:
+                raise UserError(f"{flag} is in linear units and --design {args.design} "
+                                f"is a rotary design: change the design file instead")
+            values[name], where[name] = v, flag
     missing = [n for n in ("m_m", "b_m", "k_s", "F_sat", "V_sat") if n not in values]
     if missing:
         known = design.bounds if design is not None else {}
@@ -233,6 +292,7 @@ def _design(args: argparse.Namespace) -> dict:
     values["coulomb"], values["stiction"] = coulomb, stiction
     values["rotary"] = rotary
     values["design"] = design
+    values["where"] = where
     return values
 
 
@@ -267,7 +327,16 @@ def _controller_settings(args: argparse.Namespace, design) -> tuple[dict, list[s
 
 
 def _scenario(args: argparse.Namespace):
-    from ..scenarios import Chirp, LoadMotion, Ramp, Sine, Step, read_trajectory_csv
+    from ..scenarios import (
+        Chirp,
+        LoadMotion,
+        LoadRelease,
+        Ramp,
+        Sine,
+        Step,
+        WallImpact,
+        read_trajectory_csv,
+    )
 
     def need(attr: str, flag: str):
         v = getattr(args, attr)
@@ -299,6 +368,14 @@ def _scenario(args: argparse.Namespace):
             return Chirp(amplitude_N=need("amplitude_N", "--amplitude-N"),
                          f0_hz=need("f0_hz", "--f0-hz"), f1_hz=need("f1_hz", "--f1-hz"),
                          horizon_s=horizon, settle_s=args.settle_s)
+        if kind == "load-release":
+            release = args.release_s if args.release_s is not None else 0.25 * horizon
+            return LoadRelease(hold_N=need("amplitude_N", "--amplitude-N"), release_s=release,
+                               horizon_s=horizon, settle_s=args.settle_s)
+        if kind == "wall-impact":
+            return WallImpact(amplitude_N=need("amplitude_N", "--amplitude-N"),
+                              gap_m=args.wall_gap_m or 0.0, horizon_s=horizon,
+                              settle_s=args.settle_s)
         return LoadMotion(amplitude_m=need("amplitude_m", "--amplitude-m"),
                           frequency_hz=need("frequency_hz", "--frequency-hz"),
                           horizon_s=horizon, settle_s=args.settle_s)
@@ -314,7 +391,8 @@ def _flagify(message: str) -> str:
                         ("horizon_s", "--duration-s"), ("settle_s", "--settle-s"),
                         ("start_s", "--step-time-s"), ("rate_N_per_s", "--ramp-rate-N-per-s"),
                         ("amplitude_m", "--amplitude-m"), ("f0_hz", "--f0-hz"),
-                        ("f1_hz", "--f1-hz")):
+                        ("f1_hz", "--f1-hz"), ("hold_N", "--amplitude-N"),
+                        ("release_s", "--release-s"), ("gap_m", "--wall-gap-m")):
         message = message.replace(f".{field}", f" {flag}")
     return message
 
@@ -362,7 +440,8 @@ def run(args: argparse.Namespace) -> int:
 
     check_outputs([("--out", args.out), ("--plot", args.plot)],
                   [(flag, path) for flag, path in (("--design", args.design),
-                                                   ("--trajectory", args.trajectory))
+                                                   ("--trajectory", args.trajectory),
+                                                   ("--spring-table", args.spring_table))
                    if path is not None])
     enable_x64()
     import numpy as np
@@ -395,12 +474,14 @@ def run(args: argparse.Namespace) -> int:
     sensor = ro.Sensor(noise_std_N=args.noise_std_N, quantization_N=args.quantization_N,
                        encoder_resolution_m=args.encoder_resolution_m)
     limits = ro.Limits(saturation=not args.no_saturation, spring_travel_m=args.spring_travel_m)
+    drivetrain, load = drivetrain_and_load(args, values, scenario)
     from ..progress import Progress
 
     with Progress(f"simulate: {steps} control steps (compiling, then running)",
                   quiet=args.quiet):
         metrics, traj = ro.rollout(plant, gains, scenario, controller, friction, sensor,
-                                   limits, seed=args.seed, keep_trajectory=True)
+                                   limits, seed=args.seed, keep_trajectory=True,
+                                   drivetrain=drivetrain, load=load)
     cols = {name: np.asarray(getattr(traj, name))[0] for name in
             ("t", "F_d", "F_m_cmd", "F_m", "F_l", "F_l_meas", "x_m", "x_m_meas", "v_m", "x_l")}
     if args.log_format:
@@ -435,6 +516,8 @@ def run(args: argparse.Namespace) -> int:
                  for k, v in m.items()}
         shown = ", ".join(f"{k}={v:.6g}" for k, v in m.items() if not math.isnan(v))
         hit = bool(np.asarray(metrics.spring_limit_hit)[0])
+        if load is not None:
+            shown += f", {coupled_report(values, load, controller)}"
         print(f"simulated {steps} samples; status {ro.describe_status(status)}; {shown}; "
               f"spring_limit_hit={hit}; wrote {args.out}" + (f" and {args.plot}" if args.plot
                                                             else ""), file=sys.stdout)

@@ -1,0 +1,162 @@
+"""Backlash (a deadband between motor and spring) and a nonlinear spring table in the
+rollouts, against scipy's solve_ivp of the same piecewise-linear plant with every kink
+located as an event, and against the linear rollout they must reduce to."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.integrate
+
+from sea_opt import model
+from sea_opt import rollout as ro
+from sea_opt import scenarios as sc
+from sea_opt.hardware import Plant
+from sea_opt.spring_table import segments_of
+
+M, B, K, F_SAT, V_SAT = 128.0, 635.0, 315e3, 1350.0, 0.25
+PLANT = Plant(*(np.asarray([v], float) for v in (M, B, K, F_SAT, V_SAT)))
+LINEAR = ro.Limits(saturation=False)
+
+
+def _gains(f_c=20.0, zeta=0.7):
+    g = model.gains_for(PLANT, np.asarray([2 * math.pi * f_c]), zeta)
+    return model.Gains(np.asarray(g.K_p), np.asarray(g.K_d))
+
+
+def _reference(force, kinks, gains, fs, scenario, n):
+    """Sampled PD (backward difference, no delay) around the continuous plant
+    m ẍ = u − b ẋ − F(x) (load fixed), integrated by solve_ivp between control instants with
+    a restart at every kink of F (an event), so each piece is integrated where it is smooth."""
+    kp, kd = float(gains.K_p[0]), float(gains.K_d[0])
+    T = 1 / fs
+    s = np.zeros(2)
+    e_prev = 0.0
+    out = []
+    for k in range(n):
+        t = k * T
+        f_d = float(scenario.signals(np.float64(t))[0])
+        f_l = float(force(s[0]))
+        out.append(f_l)
+        e = f_d - f_l
+        u = f_d + kp * e + kd * (e - e_prev) / T
+        e_prev = e
+
+        def rhs(_t, y, u=u):
+            return [y[1], (u - B * y[1] - force(y[0])) / M]
+
+        t0, last = 0.0, None
+        while t0 < T * (1 - 1e-12):
+            events = []
+            for j, p in enumerate(kinks):
+                if j == last:
+                    continue
+                def ev(_t, y, p=p):
+                    return y[0] - p
+                ev.terminal = True
+                events.append((j, ev))
+            sol = scipy.integrate.solve_ivp(rhs, (t0, T), s, rtol=1e-11, atol=1e-15,
+                                            method="DOP853", events=[e for _, e in events])
+            hit = [(sol.t_events[i][0], events[i][0]) for i in range(len(events))
+                   if sol.t_events[i].size]
+            s = sol.y[:, -1]
+            if not hit:
+                break
+            t0, last = min(hit)
+            s = sol.y_events[[i for i in range(len(events)) if events[i][0] == last][0]][0]
+    return np.array(out)
+
+
+def _deadband(b):
+    def force(x):
+        return K * (np.sign(x) * max(abs(x) - b / 2, 0.0))
+    return force, (-b / 2, b / 2)
+
+
+SINE = sc.Sine(200.0, 3.0, horizon_s=0.5)
+
+
+def test_backlash_converges_with_substeps_to_the_event_located_reference():
+    """A sine force through 0.5 mm of backlash (the gap is crossed twice a period): the
+    rollout's piece changes sit at sub-step boundaries. The spring force is continuous at a
+    kink, so a late switch misses an impulse of about k_s v h² per crossing: second order
+    in h. The error falls at least 2x per doubling (first order would be 2, second 4) and is
+    below 1e-5 of the amplitude at 64 sub-steps."""
+    g = _gains()
+    b = 0.5e-3
+    force, kinks = _deadband(b)
+    n = 500
+    ref = _reference(force, kinks, g, 1000.0, SINE, n)
+    errs = []
+    for n_sub in (8, 16, 32, 64):
+        _, tr = ro.rollout(PLANT, g, SINE, ro.Controller(1000.0, n_sub), limits=LINEAR,
+                           drivetrain=ro.Drivetrain(b), keep_trajectory=True)
+        errs.append(np.max(np.abs(np.asarray(tr.F_l[0]) - ref)))
+    ratios = np.array(errs[:-1]) / np.array(errs[1:])
+    assert np.all(ratios > 2.0), (errs, ratios)
+    assert errs[-1] < 1e-5 * SINE.amplitude_N
+    # and the backlash matters: the linear spring's response is far from the reference
+    _, lin = ro.rollout(PLANT, g, SINE, ro.Controller(1000.0, 64), limits=LINEAR,
+                        keep_trajectory=True)
+    assert np.max(np.abs(np.asarray(lin.F_l[0]) - ref)) > 20 * errs[-1]
+
+
+def test_window_metric_converges_with_substeps():
+    """The RMS tracking error (a reported metric) with backlash approaches the reference's
+    as the sub-steps increase, within 1e-4 of it at 64."""
+    g = _gains()
+    b = 0.5e-3
+    force, kinks = _deadband(b)
+    scen = sc.Sine(200.0, 3.0, horizon_s=0.5, settle_s=1 / 6)
+    ref = _reference(force, kinks, g, 1000.0, scen, 500)
+    t = np.arange(500) / 1000.0
+    k_win = 500 - int(round(1.0 / 3.0 * 1000))  # the last whole periods, as _window takes
+    ref_rms = np.sqrt(np.mean((200 * np.sin(2 * np.pi * 3 * t) - ref)[k_win:] ** 2))
+    rel = []
+    for n_sub in (8, 32, 64):
+        m, _ = ro.rollout(PLANT, g, scen, ro.Controller(1000.0, n_sub), limits=LINEAR,
+                          drivetrain=ro.Drivetrain(b))
+        rel.append(abs(float(m.rms_error_N[0]) - ref_rms) / ref_rms)
+    assert rel[0] > rel[1] > rel[2]
+    assert rel[2] < 1e-4
+
+
+def test_zero_backlash_is_the_linear_rollout_exactly():
+    """backlash 0: the same program (bytes); the piece path forced on with a zero-width
+    deadband agrees with the linear path to rounding."""
+    g = _gains()
+    fr = ro.Friction(coulomb_N=10.0, stiction_N=20.0)
+    sen = ro.Sensor(noise_std_N=1.0, quantization_N=2.5)
+    ctl = ro.Controller(1000.0, 6, delay_samples=1)
+    scen = sc.Step(300.0, horizon_s=0.2)
+    base, tb = ro.rollout(PLANT, g, scen, ctl, fr, sen, seed=4, keep_trajectory=True)
+    zero, tz = ro.rollout(PLANT, g, scen, ctl, fr, sen, seed=4, keep_trajectory=True,
+                          drivetrain=ro.Drivetrain(0.0))
+    for f in ("F_l", "F_m", "x_m", "v_m"):
+        assert np.asarray(getattr(tb, f)).tobytes() == np.asarray(getattr(tz, f)).tobytes()
+    for f in base.__dataclass_fields__:
+        assert np.asarray(getattr(base, f)).tobytes() == np.asarray(getattr(zero, f)).tobytes()
+    _, tf = ro.rollout(PLANT, g, scen, ctl, limits=LINEAR, keep_trajectory=True,
+                       drivetrain=ro.Drivetrain(0.0, has_backlash=True))
+    _, tl = ro.rollout(PLANT, g, scen, ctl, limits=LINEAR, keep_trajectory=True)
+    np.testing.assert_allclose(np.asarray(tf.F_l[0]), np.asarray(tl.F_l[0]), rtol=1e-10,
+                               atol=1e-9)
+
+
+def test_backlash_reflection_to_the_output():
+    # 12 arcmin at a gearbox output = 12/60 degree; through a 5 mm lead screw: 5 mm × 0.2/360.
+    assert ro.backlash_at_output(12.0) == pytest.approx(math.radians(0.2), rel=1e-15)
+    assert ro.backlash_at_output(12.0, 5e-3) == pytest.approx(5e-3 * 0.2 / 360, rel=1e-15)
+    with pytest.raises(ValueError, match="backlash_m"):
+        ro.Drivetrain(-1e-3)
+
+
+def test_deadband_pieces_match_the_closed_form(rng):
+    b = 1e-3
+    seg = segments_of(np.float64(K), np.float64(b), None, np.float64)
+    x = rng.uniform(-3e-3, 3e-3, 200)
+    force, _ = _deadband(b)
+    got = np.array([float(seg.force(np.float64(v))) for v in x])
+    np.testing.assert_allclose(got, [force(v) for v in x], rtol=1e-12, atol=1e-9)

@@ -113,11 +113,11 @@ def read_spring_table_csv(path: str | os.PathLike, rotary: bool = False) -> Spri
     if np.any(np.diff(d) <= 0):
         i = int(np.flatnonzero(np.diff(d) <= 0)[0])
         raise UserError(f"{p}: column {cols[0]!r} must be strictly increasing; row {i + 3} "
-                        f"({d[i + 1]!r}) does not follow row {i + 2} ({d[i]!r})")
+                        f"({float(d[i + 1])!r}) does not follow row {i + 2} ({float(d[i])!r})")
     if np.any(np.diff(f) < 0):
         i = int(np.flatnonzero(np.diff(f) < 0)[0])
         raise UserError(f"{p}: column {cols[1]!r} must be non-decreasing (a monotone spring); "
-                        f"row {i + 3} ({f[i + 1]!r}) is below row {i + 2} ({f[i]!r})")
+                        f"row {i + 3} ({float(f[i + 1])!r}) is below row {i + 2} ({float(f[i])!r})")
     return SpringTable(d, f)
 
 

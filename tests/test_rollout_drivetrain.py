@@ -13,8 +13,9 @@ import scipy.integrate
 from sea_opt import model
 from sea_opt import rollout as ro
 from sea_opt import scenarios as sc
+from sea_opt.errors import UserError
 from sea_opt.hardware import Plant
-from sea_opt.spring_table import segments_of
+from sea_opt.spring_table import SpringTable, read_spring_table_csv, segments_of
 
 M, B, K, F_SAT, V_SAT = 128.0, 635.0, 315e3, 1350.0, 0.25
 PLANT = Plant(*(np.asarray([v], float) for v in (M, B, K, F_SAT, V_SAT)))
@@ -160,3 +161,129 @@ def test_deadband_pieces_match_the_closed_form(rng):
     force, _ = _deadband(b)
     got = np.array([float(seg.force(np.float64(v))) for v in x])
     np.testing.assert_allclose(got, [force(v) for v in x], rtol=1e-12, atol=1e-9)
+
+
+# ---------------------------------------------------------------------------------------------
+# Nonlinear spring tables
+
+
+def test_linear_table_reproduces_the_linear_rollout():
+    """A table that is the line k_s δ (with friction, saturation, an imposed load motion):
+    the piece path agrees with the linear rollout to rounding."""
+    g = _gains()
+    fr = ro.Friction(coulomb_N=10.0, stiction_N=20.0)
+    ctl = ro.Controller(1000.0, 6, delay_samples=1)
+    table = ro.Drivetrain(spring=SpringTable.linear(K, 0.01))
+    for scen in (sc.Step(300.0, horizon_s=0.2), sc.LoadMotion(1e-3, 4.0, horizon_s=0.5)):
+        m0, t0 = ro.rollout(PLANT, g, scen, ctl, fr, keep_trajectory=True)
+        m1, t1 = ro.rollout(PLANT, g, scen, ctl, fr, keep_trajectory=True, drivetrain=table)
+        np.testing.assert_allclose(np.asarray(t1.F_l[0]), np.asarray(t0.F_l[0]), rtol=1e-9,
+                                   atol=1e-7)
+        np.testing.assert_allclose(float(m1.rms_error_N[0]), float(m0.rms_error_N[0]),
+                                   rtol=1e-9)
+
+
+def _hardening():
+    d = np.linspace(-3e-3, 3e-3, 25)
+    return SpringTable(d, K * d * (1 + (d / 1e-3) ** 2))
+
+
+def test_hardening_table_matches_solve_ivp():
+    """A hardening spring (k_s (1 + (δ/1 mm)²) δ, 25 points, interpolated) under a 300 N step
+    and a sine: against solve_ivp of the same interpolated characteristic with a restart at
+    each breakpoint."""
+    table = _hardening()
+    force = table.force
+    kinks = tuple(table.deflection_m)
+    g = _gains()
+    for scen in (sc.Step(300.0, horizon_s=0.3), sc.Sine(300.0, 4.0, horizon_s=0.3)):
+        ref = _reference(lambda x: float(force(x)), kinks, g, 1000.0, scen, 300)
+        errs = []
+        for n_sub in (8, 32):
+            _, tr = ro.rollout(PLANT, g, scen, ro.Controller(1000.0, n_sub), limits=LINEAR,
+                               drivetrain=ro.Drivetrain(spring=table), keep_trajectory=True)
+            errs.append(np.max(np.abs(np.asarray(tr.F_l[0]) - ref)))
+        # Both are within 2e-7 of the amplitude already (the kinks are small slope changes);
+        # finer sub-steps still move closer (the ratio is no longer clean this near the
+        # reference's own error).
+        assert errs[1] < errs[0]
+        assert errs[1] < 1e-6 * 300.0
+        # the hardening matters: the linear spring's response is far from it
+        _, lin = ro.rollout(PLANT, g, scen, ro.Controller(1000.0, 32), limits=LINEAR,
+                            keep_trajectory=True)
+        assert np.max(np.abs(np.asarray(lin.F_l[0]) - ref)) > 100 * errs[1]
+
+
+def test_table_with_backlash_is_the_shifted_table(rng):
+    table = _hardening()
+    b = 0.8e-3
+    seg = segments_of(np.float64(K), np.float64(b), table, np.float64)
+    x = rng.uniform(-5e-3, 5e-3, 300)
+
+    def closed(v):  # F_b(δ) of sea_opt.spring_table's docstring
+        if v >= b / 2:
+            return table.force(v - b / 2)
+        if v <= -b / 2:
+            return table.force(v + b / 2)
+        return table.force(0.0)
+
+    got = np.array([float(seg.force(np.float64(v))) for v in x])
+    np.testing.assert_allclose(got, [float(closed(v)) for v in x], rtol=1e-12, atol=1e-9)
+
+
+def test_spring_table_validation_and_zero_point():
+    t = SpringTable([-1e-3, 2e-3], [-100.0, 200.0])
+    np.testing.assert_allclose(t.deflection_m, [-1e-3, 0.0, 2e-3])
+    np.testing.assert_allclose(t.force_N, [-100.0, 0.0, 200.0], atol=1e-12)
+    with pytest.raises(ValueError, match="non-decreasing"):
+        SpringTable([0.0, 1e-3, 2e-3], [0.0, 5.0, 4.0])
+    with pytest.raises(ValueError, match="strictly increasing"):
+        SpringTable([0.0, 0.0, 2e-3], [0.0, 5.0, 6.0])
+
+
+@pytest.mark.parametrize("content, needle", [
+    ("deflection_m,force_N\n0,0\n0.001,10\n0.002,5\n", "row 4 (5.0) is below row 3"),
+    ("deflection_m,force_N\n0,0\n0,10\n", "column 'deflection_m' must be strictly"),
+    ("deflection_m,torque\n0,0\n0.001,10\n", "force_N"),
+    ("deflection_m,force_N\n0,0\n0.001,abc\n", "row 3"),
+])
+def test_spring_table_csv_errors_name_file_row_column(tmp_path, content, needle):
+    p = tmp_path / "spring.csv"
+    p.write_text(content)
+    with pytest.raises(UserError) as exc:
+        read_spring_table_csv(p)
+    assert "spring.csv" in str(exc.value) and needle in str(exc.value)
+
+
+def test_simulate_with_spring_table_and_backlash(tmp_path):
+    """`sea-opt simulate --spring-table --backlash-mm` runs the library's rollout with that
+    drive train (and the [spring]/[transmission] tables of a design file do the same)."""
+    from sea_opt.cli import main
+
+    table = _hardening()
+    csv = tmp_path / "spring.csv"
+    csv.write_text("deflection_m,force_N\n" + "".join(
+        f"{float(d)!r},{float(f)!r}\n" for d, f in zip(table.deflection_m, table.force_N,
+                                                  strict=True)))
+    g = _gains()
+    out = tmp_path / "t.csv"
+    flags = ["--m-m-kg", "128", "--b-m-N-s-per-m", "635", "--k-s-N-per-m", "315000",
+             "--F-sat-N", "1350", "--V-sat-m-per-s", "0.25", "--K-p", repr(float(g.K_p[0])),
+             "--K-d-s", repr(float(g.K_d[0])), "--scenario", "step", "--amplitude-N", "300",
+             "--duration-s", "0.2", "--substeps", "8"]
+    assert main(["simulate", *flags, "--spring-table", str(csv), "--backlash-mm", "0.4",
+                 "--out", str(out), "--quiet"]) == 0
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    _, tr = ro.rollout(PLANT, g, sc.Step(300.0, horizon_s=0.2), ro.Controller(1000.0, 8),
+                       drivetrain=ro.Drivetrain(0.4e-3, read_spring_table_csv(csv)),
+                       keep_trajectory=True)
+    np.testing.assert_allclose(data[:, 4], np.asarray(tr.F_l[0]), rtol=1e-12, atol=1e-9)
+    design = tmp_path / "d.toml"
+    design.write_text("[plant]\nm_m_kg = 128.0\nb_m_N_s_per_m = 635.0\nk_s_N_per_m = 315000.0\n"
+                      "F_sat_N = 1350.0\nV_sat_m_per_s = 0.25\n[gains]\n"
+                      f"K_p = {float(g.K_p[0])!r}\nK_d_s = {float(g.K_d[0])!r}\n"
+                      "[spring]\ntable = \"spring.csv\"\n[transmission]\nbacklash_mm = 0.4\n")
+    out2 = tmp_path / "t2.csv"
+    assert main(["simulate", "--design", str(design), *flags[14:], "--out", str(out2),
+                 "--quiet"]) == 0
+    assert out2.read_bytes() == out.read_bytes()

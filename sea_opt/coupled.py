@@ -26,9 +26,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import partial
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 import scipy.linalg
+
+from . import model
+from ._types import TWO_PI, Array
+from .hardware import Plant
+from .model import Gains
+from .sampled import Controller, expm_small, matmul_small
 
 
 @dataclass(frozen=True)
@@ -177,3 +186,119 @@ def worst_radius(cols: dict[str, np.ndarray], load: LoadRange, period_s: float,
         worst[sl] = r[np.arange(r.shape[0]), j]
         at_m[sl], at_k[sl] = m_l[j], k_e[j]
     return worst, at_m, at_k
+
+
+# ---------------------------------------------------------------------------------------------
+# Passivity of the output impedance (docs/rollout.md, "Passivity"): ONE candidate, pure JAX
+
+
+def output_impedance(omega: Array, plant: Plant, gains: Gains) -> Array:
+    """Z_o(jω) = −F_l/v_l [N s/m] of the continuous loop (eq 6 divided by −jω): the force the
+    actuator's output resists a load velocity with, F_d = 0. Re Z_o ≥ 0: it absorbs energy."""
+    s = 1j * omega
+    return -model.impedance(s, plant, gains) / s
+
+
+def passive_continuous(plant: Plant, gains: Gains) -> Array:
+    """Whether Re Z_o(jω) ≥ 0 at every ω (closed form, docs/rollout.md): b_m (K_p + 1) ≥ 0 and
+    K_d ≥ 0; with b_m ≥ 0 and K_p > −1, K_d ≥ 0."""
+    return (plant.b_m * (gains.K_p + 1.0) >= 0) & (gains.K_d >= 0)
+
+
+def _solve_small(a: Array, b: Array) -> Array:
+    """a⁻¹ b for a small square (complex) matrix: Gauss-Jordan with partial pivoting, static
+    loops (no LAPACK call, so it vmaps and runs on any device)."""
+    n = a.shape[0]
+    m = jnp.concatenate([a, b[:, None]], axis=1)
+    rows = jnp.arange(n)
+    for col in range(n):
+        piv = jnp.argmax(jnp.where(rows >= col, jnp.abs(m[:, col]), -1.0))
+        top, other = m[col], m[piv]
+        m = m.at[col].set(other).at[piv].set(top)
+        m = m.at[col].set(m[col] / m[col, col])
+        factor = jnp.where(rows == col, 0.0, m[:, col])
+        m = m - factor[:, None] * m[col][None, :]
+    return m[:, n]
+
+
+def sampled_output_impedance(omega: Array, plant: Plant, gains: Gains,
+                             controller: Controller) -> Array:
+    """Z_s(jω) [N s/m] of the sampled loop (ZOH, the rollout's derivative filter and delay,
+    F_d = 0) for ONE candidate at one ω [rad/s], 0 < ω, ω ≠ multiples of π f_s: with
+    x_l = X e^{jωt} imposed, the periodic steady state's F_l component at e^{jωt}, F_1, gives
+    Z_s = −F_1/(jω X). Only that component carries power against v_l, so the mean power the
+    loop absorbs from x_l = |X| cos ωt is ½ ω² |X|² Re Z_s(jω). Exact: matrix exponentials
+    of the plant with the held command and an oscillator, and the steady state of the
+    one-period map (docs/rollout.md, "Passivity")."""
+    cdt = jnp.complex128 if jnp.asarray(plant.m_m).dtype == jnp.float64 else jnp.complex64
+    c = lambda x: jnp.asarray(x, cdt)  # noqa: E731
+    m, b, k = c(plant.m_m), c(plant.b_m), c(plant.k_s)
+    K_p, K_d = c(gains.K_p), c(gains.K_d)
+    T = controller.period_s
+    tau = controller.filter_time_constant_s
+    dly = controller.delay_samples
+    jw = 1j * c(omega)
+    z0, o1 = c(0.0), c(1.0)
+    # Augmented continuous system (x_m, v_m, u held, oscillator o = e^{jωτ}), x_l = X o.
+    M = jnp.stack([jnp.stack([z0, o1, z0, z0]),
+                   jnp.stack([-k / m, -b / m, o1 / m, k / m]),
+                   jnp.stack([z0, z0, z0, z0]),
+                   jnp.stack([z0, z0, z0, jw])])
+    E = expm_small(M * T)
+    phi, gam, W = E[:2, :2], E[:2, 2], E[:2, 3]
+    # One period of the loop: z = (x_m, v_m, e_{k−1}, D_{k−1}, queued commands), input x_l,k.
+    n = 4 + dly
+    eye = jnp.eye(n, dtype=cdt)
+    alpha, beta = c(tau / (tau + T)), K_d / c(tau + T)
+    e_row, e_in = -k * eye[0], k
+    d_row, d_in = beta * e_row - beta * eye[2] + alpha * eye[3], beta * k
+    u_row, u_in = K_p * e_row + d_row, K_p * k + d_in
+    c_row, c_in = (u_row, u_in) if dly == 0 else (eye[4], z0)
+    rows = [phi[0, 0] * eye[0] + phi[0, 1] * eye[1] + gam[0] * c_row,
+            phi[1, 0] * eye[0] + phi[1, 1] * eye[1] + gam[1] * c_row, e_row, d_row]
+    ins = [gam[0] * c_in + W[0], gam[1] * c_in + W[1], e_in, d_in]
+    for i in range(dly):
+        rows.append(eye[5 + i] if i < dly - 1 else u_row)
+        ins.append(z0 if i < dly - 1 else u_in)
+    Z = jnp.stack(rows)
+    zbar = _solve_small(jnp.exp(jw * T) * eye - Z, jnp.stack(ins))
+    cmd = jnp.sum(c_row * zbar) + c_in
+    # ∫₀ᵀ e^{−jωτ} y(τ) dτ = ∫₀ᵀ e^{(M − jω)τ} dτ y(0): the top-right block of one 8×8
+    # exponential.
+    N = M - jw * jnp.eye(4, dtype=cdt)
+    big = jnp.zeros((8, 8), cdt).at[:4, :4].set(N).at[:4, 4:].set(jnp.eye(4, dtype=cdt))
+    integral = expm_small(big * T)[:4, 4:]
+    y0 = jnp.stack([zbar[0], zbar[1], cmd, o1])
+    x_int = matmul_small(integral[0:1], y0[:, None])[0, 0]
+    F1 = k * (x_int - c(T)) / c(T)
+    return -F1 / jw
+
+
+PASSIVITY_FREQUENCIES = 256
+"""Frequencies of the sampled-passivity grid: log-spaced from f_s/10⁴ to 0.499 f_s."""
+
+
+def passivity_frequencies_hz(sample_rate_hz: float, count: int = PASSIVITY_FREQUENCIES
+                             ) -> np.ndarray:
+    """The grid `sampled_passivity` takes its minimum over [Hz]."""
+    return np.geomspace(sample_rate_hz * 1e-4, 0.499 * sample_rate_hz, count)
+
+
+def sampled_passivity(plant: Plant, gains: Gains, controller: Controller,
+                      count: int = PASSIVITY_FREQUENCIES) -> tuple[Array, Array]:
+    """(min Re Z_s(jω) [N s/m], its frequency [Hz]) over `passivity_frequencies_hz` for ONE
+    candidate: < 0 means the sampled loop gives energy to a load moving at that frequency
+    (the delay and the hold break the continuous loop's passivity); vmappable."""
+    dtype = jnp.asarray(plant.m_m).dtype
+    f = jnp.asarray(passivity_frequencies_hz(controller.sample_rate_hz, count), dtype)
+    re = jnp.real(jax.vmap(lambda w: sampled_output_impedance(w, plant, gains, controller))(
+        TWO_PI * f))
+    i = jnp.argmin(re)
+    return re[i], f[i]
+
+
+@partial(jax.jit, static_argnames=("controller", "count"))
+def sampled_passivity_batch(plant: Plant, gains: Gains, controller: Controller,
+                            count: int = PASSIVITY_FREQUENCIES) -> tuple[Array, Array]:
+    """`sampled_passivity` per candidate (batched Plant, Gains; axis 0), jitted."""
+    return jax.vmap(lambda p, g: sampled_passivity(p, g, controller, count))(plant, gains)

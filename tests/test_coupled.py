@@ -125,3 +125,112 @@ def test_bad_load_keys_name_the_key(tmp_path, capsys):
     assert "load.mass_min_kg" in err
     err = run_bad(tmp_path, capsys, BASE + "[load]\nmass_min_kg = 1\nmass_max_kg = 2\n")
     assert "[load]" in err and "[verify]" in err
+
+
+# ---------------------------------------------------------------------------------------------
+# Passivity of the output impedance
+
+
+def _power_brute_force(kp, kd, fs, d, tau, f_hz, X=1e-4, settle=400, periods=10):
+    """Mean power the sampled loop absorbs from an imposed x_l = X cos ωt, by solve_ivp of the
+    continuous plant between control instants (command held; the rollout's controller written
+    out), with the absorbed energy −∫F_l v_l dt as an extra state, over whole periods."""
+    import scipy.integrate
+
+    T, w = 1 / fs, 2 * np.pi * f_hz
+    per = int(round(fs / f_hz))
+    n = settle + periods * per
+    s = np.zeros(3)  # x_m, v_m, energy absorbed [J]
+    e_prev, D = 0.0, 0.0
+    queue = [0.0] * d
+    e_start = None
+    for k in range(n):
+        t0 = k * T
+        if k == settle:
+            e_start = s[2]
+        e = -K * (s[0] - X * np.cos(w * t0))
+        D = (tau * D + kd * (e - e_prev)) / (tau + T)
+        e_prev = e
+        queue.append(kp * e + D)
+        cmd = queue.pop(0)
+
+        def rhs(t, y, cmd=cmd):
+            x_l, v_l = X * np.cos(w * t), -X * w * np.sin(w * t)
+            f_l = K * (y[0] - x_l)
+            return [y[1], (cmd - B * y[1] - f_l) / M, -f_l * v_l]
+
+        s = scipy.integrate.solve_ivp(rhs, (t0, t0 + T), s, rtol=1e-11, atol=1e-18,
+                                      method="DOP853").y[:, -1]
+    return (s[2] - e_start) / (periods * per * T)
+
+
+@pytest.mark.parametrize("fs,d,tau,f_hz", [
+    (1000.0, 1, 0.0, 50.0),
+    (1000.0, 1, 0.0, 200.0),      # Re Z_s < 0 here: the delay makes the loop active
+    (1000.0, 0, 0.0, 125.0),
+    (2000.0, 2, 1 / (2 * math.pi * 300), 100.0),
+])
+def test_sampled_impedance_real_part_is_the_absorbed_power(fs, d, tau, f_hz):
+    kp, kd = _gains()
+    p = Plant(m_m=M, b_m=B, k_s=K, F_sat=1350.0, V_sat=0.25)
+    ctl = R.Controller(fs, 1, derivative_cutoff_hz=(math.inf if tau == 0 else
+                                                    1 / (2 * math.pi * tau)), delay_samples=d)
+    z = complex(coupled.sampled_output_impedance(2 * math.pi * f_hz, p, model.Gains(kp, kd),
+                                                 ctl))
+    X = 1e-4
+    power = _power_brute_force(kp, kd, fs, d, tau, f_hz, X)
+    # ½ ω² X² Re Z_s; solve_ivp at rtol 1e-11 and the transient left after 400 samples (its
+    # radius is at most 0.95 here: < 1e-8 of the response) bound the difference.
+    expected = 0.5 * (2 * math.pi * f_hz) ** 2 * X**2 * z.real
+    assert power == pytest.approx(expected, rel=1e-6, abs=1e-9 * abs(expected) + 1e-14)
+
+
+def test_sampled_impedance_tends_to_the_continuous_one_and_that_is_passive_iff_kd_ge_0():
+    kp, kd = _gains()
+    p = Plant(m_m=M, b_m=B, k_s=K, F_sat=1350.0, V_sat=0.25)
+    g = model.Gains(kp, kd)
+    w = 2 * math.pi * np.array([1.0, 10.0, 50.0, 200.0])
+    zo = np.array([complex(coupled.output_impedance(x, p, g)) for x in w])
+    # Re Z_o = (b_m (K_p + 1) + m_m K_d ω²)/|D(jω)|², D = K_p + 1 − m ω²/k + j (b/k + K_d) ω
+    D = kp + 1 - M * w**2 / K + 1j * (B / K + kd) * w
+    np.testing.assert_allclose(zo.real, (B * (kp + 1) + M * kd * w**2) / np.abs(D) ** 2,
+                               rtol=1e-12)
+    # sampled → continuous as f_s grows: the difference falls with T (first order: the hold)
+    errs = []
+    for fs in (1e5, 1e6):
+        ctl = R.Controller(fs, 1)
+        zs = np.array([complex(coupled.sampled_output_impedance(x, p, g, ctl)) for x in w])
+        errs.append(np.max(np.abs(zs - zo) / np.abs(zo)))
+    assert errs[1] < 2e-3 and 7 < errs[0] / errs[1] < 13
+    assert bool(coupled.passive_continuous(p, g))
+    assert not bool(coupled.passive_continuous(p, model.Gains(kp, -1e-4)))
+    # ... and a negative K_d is active at high frequency in the closed form too
+    assert complex(coupled.output_impedance(2 * math.pi * 500, p, model.Gains(kp, -1e-4))).real < 0
+
+
+def test_sampled_passivity_minimum_and_its_loss_with_delay():
+    """The grid minimum: the 1 kHz loop with one sample of delay is active somewhere below
+    Nyquist (Re Z_s < 0); at 20 kHz the same gains are far closer to passive; vmapped over
+    candidates it equals the per-candidate call."""
+    kp, kd = _gains()
+    p = Plant(m_m=M, b_m=B, k_s=K, F_sat=1350.0, V_sat=0.25)
+    g = model.Gains(kp, kd)
+    lo, f_lo = coupled.sampled_passivity(p, g, R.Controller(1000.0, 1, delay_samples=1))
+    hi, _ = coupled.sampled_passivity(p, g, R.Controller(20000.0, 1, delay_samples=1))
+    assert float(lo) < 0 and abs(float(hi)) < 0.05 * abs(float(lo))
+    # brute force at the grid's minimum frequency agrees in sign and value
+    import jax
+
+    f = coupled.passivity_frequencies_hz(1000.0)
+    ctl = R.Controller(1000.0, 1, delay_samples=1)
+    vals = np.real(np.asarray(jax.jit(jax.vmap(
+        lambda x: coupled.sampled_output_impedance(2 * math.pi * x, p, g, ctl)))(f)))
+    assert float(lo) == pytest.approx(min(vals), rel=1e-12)
+    assert float(f_lo) == pytest.approx(f[int(np.argmin(vals))], rel=1e-12)
+    batch = Plant(*(np.full(3, v) for v in (M, B, K, 1350.0, 0.25)))
+    gb = model.Gains(np.array([kp, kp, 0.5 * kp]), np.array([kd, 0.0, kd]))
+    got = coupled.sampled_passivity_batch(batch, gb, ctl)[0]
+    for i in range(3):
+        one = coupled.sampled_passivity(Plant(M, B, K, 1350.0, 0.25),
+                                        model.Gains(gb.K_p[i], gb.K_d[i]), ctl)[0]
+        assert float(got[i]) == pytest.approx(float(one), rel=1e-10)

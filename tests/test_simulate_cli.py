@@ -210,6 +210,11 @@ def test_load_release_end_to_end(tmp_path, capsys):
     r = float(coupled.radius(128.0, 635.0, 315e3, float(g.K_p[0]), float(g.K_d[0]), 0.5, 0.0,
                              0.0, 1e-3, 0.0, 1))
     assert f"coupled_radius={r:.6g} (UNSTABLE" in said
+    lo, f = coupled.sampled_passivity_batch(plant, model.Gains(np.asarray(g.K_p),
+                                                               np.asarray(g.K_d)),
+                                            ro.Controller(1000.0, 1, delay_samples=1))
+    assert (f"passive_continuous=1, sampled_passivity_min_N_s_per_m={float(lo[0]):.6g} at "
+            f"{float(f[0]):.6g} Hz") in said
     _, tr = ro.rollout(plant, model.Gains(np.asarray(g.K_p), np.asarray(g.K_d)),
                        sc.LoadRelease(100.0, 0.02, horizon_s=0.2),
                        ro.Controller(1000.0, 10, delay_samples=1),

@@ -18,7 +18,13 @@ from . import (
     positive_float,
     positive_int,
 )
-from .simulate_drivetrain import EXTRA_TABLES, coupled_report, drivetrain_and_load, extra_tables
+from .simulate_drivetrain import (
+    EXTRA_TABLES,
+    coupled_report,
+    drivetrain_and_load,
+    extra_tables,
+    passivity_report,
+)
 
 SCENARIO_KINDS = ("step", "ramp", "sine", "chirp", "recorded", "load-motion", "load-release",
                   "wall-impact")
@@ -518,6 +524,8 @@ def run(args: argparse.Namespace) -> int:
         hit = bool(np.asarray(metrics.spring_limit_hit)[0])
         if load is not None:
             shown += f", {coupled_report(values, load, controller)}"
+        if scenario.moves_load or load is not None:
+            shown += f", {passivity_report(values, controller)}"
         print(f"simulated {steps} samples; status {ro.describe_status(status)}; {shown}; "
               f"spring_limit_hit={hit}; wrote {args.out}" + (f" and {args.plot}" if args.plot
                                                             else ""), file=sys.stdout)

@@ -7,9 +7,13 @@ import argparse
 import math
 from pathlib import Path
 
+import numpy as np
+
 from .. import coupled
 from .. import rollout as ro
 from ..errors import ConfigError, UserError
+from ..hardware import Plant
+from ..model import Gains
 from ..spring_table import read_spring_table_csv
 
 EXTRA_TABLES = {
@@ -98,3 +102,16 @@ def coupled_report(values: dict, load, controller) -> str:
 
 def values_where(values: dict, name: str) -> str:
     return values.get("where", {}).get(name, name)
+
+
+def passivity_report(values: dict, controller) -> str:
+    """The output impedance's passivity for this design (sea_opt.coupled): continuous
+    (K_d ≥ 0) and the sampled loop's minimum of Re Z_s over frequency."""
+    one = lambda v: np.asarray([v], np.float64)  # noqa: E731
+    plant = Plant(*(one(values[k]) for k in ("m_m", "b_m", "k_s", "F_sat", "V_sat")))
+    gains = Gains(one(values["K_p"]), one(values["K_d"]))
+    lo, f = coupled.sampled_passivity_batch(plant, gains, controller)
+    cont = bool(np.asarray(coupled.passive_continuous(plant, gains))[0])
+    unit = "N_m_s_per_rad" if values["rotary"] else "N_s_per_m"
+    return (f"passive_continuous={int(cont)}, sampled_passivity_min_{unit}="
+            f"{float(np.asarray(lo)[0]):.6g} at {float(np.asarray(f)[0]):.6g} Hz")

@@ -59,6 +59,7 @@ from . import model
 from ._types import Array
 from .hardware import Plant
 from .model import Gains
+from .rollout_load import UNROLL_MAX, LoadCouplingSteps, coupled_maps
 from .rollout_noise import gaussian_pair, mix32, noise_seed, pack_state, unpack_state
 from .rollout_records import (  # noqa: F401  (the records, re-exported for callers)
     ARCMIN_RAD,
@@ -105,8 +106,6 @@ DEFAULT_LIMITS = Limits()
 LINEAR_SPRING = Drivetrain()
 """The defaults: no dry friction, an exact sensor, eq 12 on (symmetric), a linear spring."""
 
-_UNROLL_MAX = 8
-"""Sub-steps per control period written out in the compiled program; more run in a loop."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -129,27 +128,7 @@ def _window(scenario: Scenario, controller: Controller, dtype) -> tuple[int, Arr
     return n, jnp.asarray(min(start, n - 1), jnp.int32)
 
 
-def coupled_maps(m_m: Array, b_m: Array, k: Array, c0: Array, m_l: Array, k_e: Array,
-                 b_e: Array, wall: Array, h: float, dtype) -> tuple[Array, Array, Array]:
-    """Exact maps over h [s] of the motor mass and a load mass joined by a spring piece
-    F = k δ + c0 (δ = x_m − x_l), the load tied to its environment by k_e (x_l − wall) and b_e:
-    state (x_m, v_m, x_l, v_l). Returns Φ (4×4), Γ_m (4,) for a held motor force [N] and Γ_c
-    (4,), the response to the constant terms (c0, k_e · wall) over h."""
-    zero = jnp.zeros((), dtype)
-    one = jnp.ones((), dtype)
-    rows = [
-        [zero, one, zero, zero, zero, zero],
-        [-k / m_m, -b_m / m_m, k / m_m, zero, one / m_m, -c0 / m_m],
-        [zero, zero, zero, one, zero, zero],
-        [k / m_l, zero, -(k + k_e) / m_l, -b_e / m_l, zero, (c0 + k_e * wall) / m_l],
-        [zero] * 6,
-        [zero] * 6,
-    ]
-    e = expm_small(jnp.stack([jnp.stack(r) for r in rows]) * jnp.asarray(h, dtype))
-    return e[:4, :4], e[:4, 4], e[:4, 5]
-
-
-class _Kernel:
+class _Kernel(LoadCouplingSteps):
     """The constants and per-step functions of one candidate's rollout (traced once)."""
 
     def __init__(self, plant: Plant, gains: Gains, scenario: Scenario, controller: Controller,
@@ -317,34 +296,6 @@ class _Kernel:
         x_new = jnp.where(stuck, x, x_free - g0[0] / g0[1] * (v_free - v_new))
         return self._stop(x_new, v_new, x_l1, v_l1, self.travel_eff)
 
-    def substep_coupled(self, x, v, xl, vl, cmd):
-        """One sub-step of motor and load mass: the exact map of the spring piece and the
-        environment mode at the sub-step's start, saturation, implicit dry friction at the
-        motor (its impulse moves every state along Γ_m), the stop (inelastic: both masses
-        take their common velocity)."""
-        at_rest = self.at_rest(v)
-        f_m = self.motor_force(v, cmd)
-        i = self.seg.index(x - xl)
-        mode = (xl > self.wall).astype(jnp.int32) if self.scenario.wall else 1
-        phi, gm, gc = (m[i, mode] for m in self.cmaps)
-        s = (x, v, xl, vl)
-        free = [sum(phi[r, j] * s[j] for j in range(4)) + gm[r] * f_m + gc[r]
-                for r in range(4)]
-        hold = jnp.where(at_rest, gm[1] * self.F_s, gm[1] * self.F_c)
-        v_new = free[1] - jnp.clip(free[1], -hold, hold)
-        f_fric = (free[1] - v_new) / gm[1]
-        stuck = at_rest & (v_new == 0.0)
-        x_new = jnp.where(stuck, x, free[0] - gm[0] * f_fric)
-        xl_new, vl_new = free[2] - gm[2] * f_fric, free[3] - gm[3] * f_fric
-        defl = x_new - xl_new
-        over = jnp.abs(defl) > self.travel_eff
-        x_new = jnp.where(over, xl_new + jnp.clip(defl, -self.travel_eff, self.travel_eff),
-                          x_new)
-        closing = over & ((v_new - vl_new) * defl > 0)
-        common = (self.m_m * v_new + self.m_l * vl_new) / (self.m_m + self.m_l)
-        return (x_new, jnp.where(closing, common, v_new), xl_new,
-                jnp.where(closing, common, vl_new), over)
-
     # -- one control period ---------------------------------------------------------------
 
     def measure(self, k, f_l, pair):
@@ -425,14 +376,14 @@ class _Kernel:
 
     def advance(self, x, v, hit, t, cmd):
         """The plant over one control period (fixed or imposed load): `substeps` sub-steps,
-        unrolled up to _UNROLL_MAX (a loop beyond: compile time grows with the unrolled
+        unrolled up to UNROLL_MAX (a loop beyond: compile time grows with the unrolled
         length)."""
         c, dtype, h, n_sub = self.c, self.dtype, self.h, self.n_sub
         sub = self.substep_pieces if self.pieces else self.substep
         scenario = self.scenario
         x_new, v_new = x, v
         zero = jnp.zeros((), dtype)
-        if n_sub <= _UNROLL_MAX:
+        if n_sub <= UNROLL_MAX:
             if self.moves_load:
                 t_sub = [t + c(j * h) for j in range(n_sub + 1)]
                 loads = [scenario.signals(tj)[1:] for tj in t_sub]
@@ -455,33 +406,6 @@ class _Kernel:
             return xs, vs_, hs | over
 
         return jax.lax.fori_loop(0, n_sub, sub_body, (x_new, v_new, hit))
-
-    def advance_coupled(self, x, v, xl, vl, hit, t, cmd):
-        """The plant with a load mass over one control period: clamped (x_l = v_l = 0, the
-        fixed-load pieces) while the scenario holds it, else motor and load together."""
-        zero = jnp.zeros((), self.dtype)
-
-        def held(state):
-            xs, vs_, _, _, hs = state
-            xs, vs_, over = self.substep_pieces(xs, vs_, cmd, zero, zero, zero)
-            return xs, vs_, zero, zero, hs | over
-
-        def free(state):
-            xs, vs_, xls, vls, hs = state
-            xs, vs_, xls, vls, over = self.substep_coupled(xs, vs_, xls, vls, cmd)
-            return xs, vs_, xls, vls, hs | over
-
-        is_held = self.scenario.held(t)
-
-        def one(_j, state):
-            return jax.lax.cond(is_held, held, free, state)
-
-        state = (x, v, xl, vl, hit)
-        if self.n_sub <= _UNROLL_MAX:
-            for j in range(self.n_sub):
-                state = one(j, state)
-            return state
-        return jax.lax.fori_loop(0, self.n_sub, one, state)
 
     def unpack(self, state):
         """(x_m, v_m, hard-stop flag, x_l or None, v_l or None) from the carried state."""

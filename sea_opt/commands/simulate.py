@@ -18,13 +18,6 @@ from . import (
     positive_float,
     positive_int,
 )
-from .simulate_drivetrain import (
-    EXTRA_TABLES,
-    coupled_report,
-    drivetrain_and_load,
-    extra_tables,
-    passivity_report,
-)
 
 SCENARIO_KINDS = ("step", "ramp", "sine", "chirp", "recorded", "load-motion", "load-release",
                   "wall-impact")
@@ -197,6 +190,7 @@ def read_design(path: str | Path, row: int | None = None) -> tuple[dict, dict[st
     """Values (by internal name), where each came from, and the sea_opt.design.Design of a
     design file (TOML, docs/design-file.md) or of row `row` of a pareto.csv-like CSV."""
     from ..design import design_from_csv_row, parse_design
+    from .simulate_drivetrain import EXTRA_TABLES, extra_tables
 
     p = Path(path)
     if p.suffix.lower() == ".csv":
@@ -480,8 +474,10 @@ def run(args: argparse.Namespace) -> int:
     sensor = ro.Sensor(noise_std_N=args.noise_std_N, quantization_N=args.quantization_N,
                        encoder_resolution_m=args.encoder_resolution_m)
     limits = ro.Limits(saturation=not args.no_saturation, spring_travel_m=args.spring_travel_m)
-    drivetrain, load = drivetrain_and_load(args, values, scenario)
     from ..progress import Progress
+    from .simulate_drivetrain import coupled_report, drivetrain_and_load, passivity_report
+
+    drivetrain, load = drivetrain_and_load(args, values, scenario)
 
     with Progress(f"simulate: {steps} control steps (compiling, then running)",
                   quiet=args.quiet):

@@ -126,7 +126,9 @@ def verify_columns(s, vr) -> list[str]:
              "coupled_worst_load_mass": "coupled_worst_load_mass_" + (
                  "kg_m2" if s.rotary else "kg"),
              "coupled_worst_stiffness": f"coupled_worst_stiffness_{k}",
-             "impedance_passive": "impedance_passive_continuous"}
+             "impedance_passive": "impedance_passive_continuous",
+             "sampled_passivity_min": f"sampled_passivity_min_{u['damp']}",
+             "sampled_passivity_frequency_hz": "sampled_passivity_frequency_hz"}
     return ([names[m] for m in names] + [f"g_{n}" for n in vr.constraint_names]
             + ["rollout_status", "rollout_verdict"])
 

@@ -40,7 +40,7 @@ import numpy as np
 
 from . import confirm, kernel, model, pareto, space
 from ._types import TWO_PI
-from .coupled import worst_radius
+from .coupled import sampled_passivity_batch, worst_radius
 from .hardware import Plant
 from .objectives import VERIFY_OBJECTIVES
 from .progress import Progress
@@ -347,6 +347,9 @@ def margins_and_metrics(vs: VerifySettings, roll: dict, radius: np.ndarray, cols
         met.setdefault(k, nan)
     # Continuous-time passivity of Z (eq 6): Re Z(jω) ≥ 0 for all ω iff b_m ≥ 0, K_d ≥ 0.
     met["impedance_passive"] = ((cols["K_d"] >= 0) & (cols["b_m"] >= 0)).astype(float)
+    if "sampled_passivity_min" in cols:  # float64, from the linear sampled loop (no rollout)
+        met["sampled_passivity_min"] = cols["sampled_passivity_min"]
+        met["sampled_passivity_frequency_hz"] = cols["sampled_passivity_frequency_hz"]
     if vs.load is not None:
         met["coupled_radius"] = cols["coupled_radius"]
         met["coupled_worst_load_mass"] = cols["coupled_worst_load_mass"]
@@ -398,6 +401,21 @@ def with_coupled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> dict
                 coupled_worst_stiffness=k_e)
 
 
+def with_sampled_passivity(vs: VerifySettings, cols: dict[str, np.ndarray]) -> dict:
+    """`cols` plus the sampled loop's passivity of every design: min over frequency of
+    Re Z_s(jω) [N s/m] with the hold, derivative filter and delay, and where it is [Hz]
+    (sea_opt.coupled.sampled_passivity; negative: the loop feeds energy to the load)."""
+    if "sampled_passivity_min" in cols or np.asarray(cols["K_p"]).size == 0:
+        return cols
+    plant = Plant(**{k: jnp.asarray(cols[k], jnp.float64) for k in ("m_m", "b_m", "k_s",
+                                                                     "F_sat", "V_sat")})
+    gains = model.Gains(K_p=jnp.asarray(cols["K_p"], jnp.float64),
+                        K_d=jnp.asarray(cols["K_d"], jnp.float64))
+    low, where_hz = sampled_passivity_batch(plant, gains, vs.controller)
+    return dict(cols, sampled_passivity_min=np.asarray(low, float),
+                sampled_passivity_frequency_hz=np.asarray(where_hz, float))
+
+
 def sampled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> np.ndarray:
     """Float64 spectral radius of the sampled linear loop of every design (one batch)."""
     if np.asarray(cols["K_p"]).size == 0:
@@ -420,7 +438,7 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
     import time
 
     t0 = time.perf_counter()
-    cols = with_coupled_radius(vs, cols)
+    cols = with_sampled_passivity(vs, with_coupled_radius(vs, cols))
     roll, _, _ = rollout_columns(vs, cols, keys, progress=progress, with_radius=False)
     radius = sampled_radius(vs, cols)
     t1 = time.perf_counter()

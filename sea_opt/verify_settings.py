@@ -31,8 +31,10 @@ METRIC_COLUMNS = ("sampled_radius", "step_overshoot", "step_rise_time_s", "step_
                   "sine_lfb_closed_form", "static_error", "static_error_closed_form",
                   "static_error_spread", "impedance", "coupled_radius",
                   "coupled_worst_load_mass", "coupled_worst_stiffness",
-                  "impedance_passive", "status")
-"""Per-design rollout metrics (force in N or N m; impedance in N/m or N m/rad)."""
+                  "impedance_passive", "sampled_passivity_min",
+                  "sampled_passivity_frequency_hz", "status")
+"""Per-design rollout metrics (force in N or N m; impedance in N/m or N m/rad; the sampled
+loop's passivity min Re Z_s(jω) in N s/m or N m s/rad, sea_opt.coupled.sampled_passivity)."""
 
 
 @dataclass(frozen=True)

@@ -4,12 +4,15 @@ closed-loop poles of the discretized coupled plant, and against the rollout's fi
 import math
 
 import control
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from sea_opt import coupled, model
 from sea_opt import rollout as R
 from sea_opt.hardware import Plant
+from sea_opt.model import Gains
+from sea_opt.sampled import Controller
 
 M, B, K = 128.0, 635.0, 315e3  # Table I actuator
 
@@ -114,6 +117,21 @@ def test_study_counts_coupled_stability(tmp_path):
     for r in rows:
         assert float(r["coupled_radius"]) < 1 and float(r["rollout_sampled_radius"]) < 1
         assert r["impedance_passive_continuous"] == "1"
+    # The sampled loop's passivity column is sea_opt.coupled's exact Re Z_s minimum (checked
+    # against solve_ivp's absorbed power below) of the row's own plant: the same float64
+    # function of the same (shortest-repr) inputs, so equal to rounding.
+    ctl = Controller(sample_rate_hz=1000.0, substeps=1, delay_samples=1)
+    plant = Plant(*(jnp.asarray([float(r[c]) for r in rows]) for c in (
+        "m_m_kg", "b_m_N_s_per_m", "k_effective_N_per_m", "F_sat_N", "V_sat_m_per_s")))
+    gains = Gains(K_p=jnp.asarray([float(r["K_p"]) for r in rows]),
+                  K_d=jnp.asarray([float(r["K_d_s"]) for r in rows]))
+    low, where = coupled.sampled_passivity_batch(plant, gains, ctl)
+    np.testing.assert_allclose([float(r["sampled_passivity_min_N_s_per_m"]) for r in rows],
+                               np.asarray(low), rtol=1e-9)
+    np.testing.assert_allclose([float(r["sampled_passivity_frequency_hz"]) for r in rows],
+                               np.asarray(where), rtol=1e-12)
+    # one sample of delay at 1 kHz makes these loops active somewhere below Nyquist
+    assert (np.asarray(low) < 0).all() and (np.asarray(where) < 500).all()
 
 
 def test_bad_load_keys_name_the_key(tmp_path, capsys):

@@ -28,9 +28,8 @@ depend on which other designs are verified. Units: SI inside (N, m, s; rotary N 
 
 from __future__ import annotations
 
-import atexit
 import math
-import threading
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
 
@@ -469,11 +468,12 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
 
 
 def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
-           front_index: np.ndarray, quiet: bool = True, prepare: bool = True) -> VerifyResult:
+           front_index: np.ndarray, quiet: bool = True,
+           after_screen: Callable[[], None] | None = None) -> VerifyResult:
     """Select the designs, screen and confirm their rollouts (sea_opt.confirm), and return
     their metrics, margins and verdicts (quiet=False: a progress line on stderr for the
-    screen, sea_opt.progress; prepare: compile `design_trajectories`' programs alongside,
-    `prepare_trajectory_programs`)."""
+    screen, sea_opt.progress; after_screen: called once the screen is done, when there are
+    designs, e.g. to compile sea_opt.verify_trajectories' programs alongside)."""
     import time
 
     t0 = time.perf_counter()
@@ -481,9 +481,9 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
     t1 = time.perf_counter()
     cols = _plants(s, index)
     keys = np.asarray(index, dtype=np.int64).astype(np.uint32)
-    # The trajectory programs compile while the confirmation runs (after the screen, whose
-    # own compilation they would compete with).
-    prepare = prepare and index.size and s.config["outputs"]["plots"]
+    # e.g. the trajectory programs compile while the confirmation runs (after the screen,
+    # whose own compilation they would compete with)
+    after_screen = after_screen if index.size else None
 
     cf_rows = np.flatnonzero(np.isin(index, front_index))
 
@@ -500,8 +500,7 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
     with Progress(f"{s.config['study']['name']}: time domain", total=index.size *
                   len(vs.scenarios), unit="rollouts", quiet=quiet) as bar:
         st = screen_and_confirm(vs, cols, keys, front_rows, progress=bar,
-                                after_screen=(lambda: prepare_trajectory_programs(vs))
-                                if prepare else None)
+                                after_screen=after_screen)
     G = st["G"]
     t2 = time.perf_counter()
     return VerifyResult(mode=mode, index=index, metrics=st["met"], margins=G,
@@ -558,88 +557,3 @@ def verified_front(s, vr: VerifyResult) -> tuple[np.ndarray, np.ndarray]:
     keep, f, extra = keep[ok], f[ok], np.clip(extra[ok], -big, big)
     mask = pareto.non_dominated(np.concatenate([f, extra], axis=1))
     return keep[mask], f[mask]
-
-
-def trajectories(s, vs: VerifySettings, index: np.ndarray) -> dict:
-    """Per-sample trajectories of a few grid designs (flat indices, which are also their
-    noise keys) for every scenario; see `design_trajectories`."""
-    if index.size == 0:
-        return {}
-    ds = s.space
-    ic, ik, i1, i2 = ds.unravel(index)
-    values = np.stack([ds.k_s[ik], ds.g1[i1], ds.g2[i2]], axis=1)
-    keys = np.asarray(index, dtype=np.int64).astype(np.uint32)
-    return design_trajectories(s, vs, ic, values, keys)
-
-
-TRAJECTORY_BATCH = 256
-"""Designs per batch of `design_trajectories` (padded): one fixed shape, so its programs can
-be compiled before the designs are known (`prepare_trajectory_programs`)."""
-
-_preparing: list[threading.Thread] = []
-
-
-def prepare_trajectory_programs(vs: VerifySettings) -> None:
-    """Start compiling `design_trajectories`' programs (every scenario, float64, the
-    reference step, TRAJECTORY_BATCH designs) in a background thread: one call on placeholder
-    designs fills jax's cache, so the call on the drawn designs only runs. Returns at once;
-    `design_trajectories` waits for it. Errors there are left to the real call to raise."""
-    ctl, sensor = confirm.reference_settings(vs)
-    n = TRAJECTORY_BATCH
-    one = np.ones(n)
-    cols = {"m_m": one, "b_m": one, "k_s": 1e3 * one, "F_sat": 1e3 * one, "V_sat": one,
-            "K_p": one, "K_d": 0.01 * one}
-
-    def work():
-        try:
-            rollout_columns(vs, cols, np.zeros(n, np.uint32), keep_trajectory=True,
-                            controller=ctl, dtype=np.float64, sensor=sensor, batch=n)
-        except Exception:  # noqa: BLE001  (the real call reports it)
-            pass
-
-    th = threading.Thread(target=work, name="sea-opt-trajectory-compile", daemon=True)
-    if not _preparing:
-        atexit.register(wait_for_trajectory_programs)  # never exit mid-compile
-    th.start()
-    _preparing.append(th)
-
-
-def wait_for_trajectory_programs() -> None:
-    """Join the threads `prepare_trajectory_programs` started."""
-    while _preparing:
-        _preparing.pop().join()
-
-
-def design_trajectories(s, vs: VerifySettings, combo: np.ndarray, values: np.ndarray,
-                        keys: np.ndarray) -> dict:
-    """Per-sample trajectories of a few designs given as (pair index, values = (k_s [N/m or
-    N m/rad], g1, g2) in the study's gain mode, SI) for every scenario (numpy arrays, batch
-    first), plus the designs' F_sat and V_sat for drawing the saturation limit, the
-    sampled-loop spectral radius and (`rollout_metrics`) the rollout metrics of these runs.
-    The run drawn is the first of the designs' float64 confirmation runs (sea_opt.confirm;
-    its verdict is the mean over verify.reference_runs such runs).
-    Design i's sensor noise is seeded from keys[i]: pass the key its verdict
-    was computed with (`VerifyResult.noise_keys`, or the flat index of a grid design) so
-    that the trajectory drawn is the one judged."""
-    if np.asarray(combo).size == 0:
-        return {}
-    values = np.asarray(values, dtype=np.float64)
-    cols = plant_columns(s, np.asarray(combo, dtype=np.int64), values[:, 0], values[:, 1],
-                         values[:, 2])
-    # The confirmation's first run (sea_opt.confirm): float64, the reference step, the
-    # sensor's quantizer phase drawn from the run's key.
-
-    ref_keys = confirm.reference_keys(np.asarray(keys, dtype=np.uint32), vs.reference_runs)
-    ctl, sensor = confirm.reference_settings(vs)
-    wait_for_trajectory_programs()
-    roll, radius, trajs = rollout_columns(vs, cols, ref_keys[::vs.reference_runs],
-                                          keep_trajectory=True, controller=ctl,
-                                          dtype=np.float64, sensor=sensor,
-                                          batch=TRAJECTORY_BATCH)
-    out = {name: {k: np.asarray(getattr(t, k)) for k in t.__dataclass_fields__}
-           for name, t in trajs.items()}
-    out["F_sat"] = cols["F_sat"]
-    out["V_sat"] = cols["V_sat"]
-    out["radius"] = radius
-    out["rollout_metrics"] = roll  # scenario → RolloutMetrics field → array, of these runs
-    return out

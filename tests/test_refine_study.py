@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from sea_opt import model, pareto, refine, sweep, verify
+from sea_opt import model, pareto, refine, sweep, verify, verify_trajectories
 from sea_opt._types import TWO_PI
 from sea_opt.cli import main
 from sea_opt.hardware import Plant
@@ -316,17 +316,17 @@ def test_refined_chosen_trajectory_is_the_one_judged(tmp_path):
     combo = np.array([shown[q].combo for q in off])
     values = np.array([shown[q].values for q in off])
     judged = chosen.refined_row[off]
-    traj = verify.design_trajectories(s, s.verify, combo, values, keys)
+    traj = verify_trajectories.design_trajectories(s, s.verify, combo, values, keys)
     got = traj["rollout_metrics"]["stiction"]["max_error_N"]
     np.testing.assert_allclose(got, rr.verified.metrics["static_error"][judged], rtol=1e-6)
-    other = verify.design_trajectories(s, s.verify, combo, values, keys + 1)
+    other = verify_trajectories.design_trajectories(s, s.verify, combo, values, keys + 1)
     assert not np.allclose(other["rollout_metrics"]["stiction"]["max_error_N"], got,
                            rtol=1e-6)
     # and the grid entry point is the (pair, values) one at the grid's values and keys
     gi = front_index[:2]
-    a = verify.trajectories(s, s.verify, gi)
+    a = verify_trajectories.trajectories(s, s.verify, gi)
     c, v = chosen_stage.grid_design_values(s.space, gi)
-    b = verify.design_trajectories(s, s.verify, c, v, gi.astype(np.uint32))
+    b = verify_trajectories.design_trajectories(s, s.verify, c, v, gi.astype(np.uint32))
     np.testing.assert_array_equal(a["step"]["F_l"], b["step"]["F_l"])
 
 

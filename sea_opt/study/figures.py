@@ -10,8 +10,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .. import report
-from .. import verify as verify_stage
+from .. import report, verify_trajectories
 from ..plots import study as plots_study
 from ..plots import task as plots_task
 from ..progress import Progress
@@ -64,7 +63,7 @@ def _time_domain_figures(tmp: Path, s: Setup, o: Outcome) -> tuple[list[str], tu
     # (report.html shows them on click).
     extra = res.front_index[:report_points.ROLLOUT_CAP]
     ec, ev = grid_design_values(s.space, extra)
-    traj_all = verify_stage.design_trajectories(
+    traj_all = verify_trajectories.design_trajectories(
         s, s.verify, np.concatenate([[d.combo for d in shown], ec]).astype(np.int64),
         np.concatenate([np.array([d.values for d in shown]).reshape(-1, 3), ev]),
         np.concatenate([[d.key for d in shown], extra]).astype(np.uint32))

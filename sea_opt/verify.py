@@ -346,9 +346,6 @@ def margins_and_metrics(vs: VerifySettings, roll: dict, radius: np.ndarray, cols
         met.setdefault(k, nan)
     # Continuous-time passivity of Z (eq 6): Re Z(jω) ≥ 0 for all ω iff b_m ≥ 0, K_d ≥ 0.
     met["impedance_passive"] = ((cols["K_d"] >= 0) & (cols["b_m"] >= 0)).astype(float)
-    if "sampled_passivity_min" in cols:  # float64, from the linear sampled loop (no rollout)
-        met["sampled_passivity_min"] = cols["sampled_passivity_min"]
-        met["sampled_passivity_frequency_hz"] = cols["sampled_passivity_frequency_hz"]
     if vs.load is not None:
         met["coupled_radius"] = cols["coupled_radius"]
         met["coupled_worst_load_mass"] = cols["coupled_worst_load_mass"]
@@ -400,19 +397,23 @@ def with_coupled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> dict
                 coupled_worst_stiffness=k_e)
 
 
-def with_sampled_passivity(vs: VerifySettings, cols: dict[str, np.ndarray]) -> dict:
-    """`cols` plus the sampled loop's passivity of every design: min over frequency of
-    Re Z_s(jω) [N s/m] with the hold, derivative filter and delay, and where it is [Hz]
-    (sea_opt.coupled.sampled_passivity; negative: the loop feeds energy to the load)."""
-    if "sampled_passivity_min" in cols or np.asarray(cols["K_p"]).size == 0:
-        return cols
-    plant = Plant(**{k: jnp.asarray(cols[k], jnp.float64) for k in ("m_m", "b_m", "k_s",
-                                                                     "F_sat", "V_sat")})
-    gains = model.Gains(K_p=jnp.asarray(cols["K_p"], jnp.float64),
-                        K_d=jnp.asarray(cols["K_d"], jnp.float64))
-    low, where_hz = sampled_passivity_batch(plant, gains, vs.controller)
-    return dict(cols, sampled_passivity_min=np.asarray(low, float),
-                sampled_passivity_frequency_hz=np.asarray(where_hz, float))
+def sampled_passivity_rows(vs: VerifySettings, cols: dict[str, np.ndarray],
+                           rows: np.ndarray) -> dict[str, np.ndarray]:
+    """The sampled loop's passivity of designs `rows` (NaN elsewhere: rows no output writes):
+    min over frequency of Re Z_s(jω) [N s/m] with the hold, derivative filter and delay, and
+    where it is [Hz] (sea_opt.coupled.sampled_passivity, float64; negative: the loop feeds
+    energy to the load). About 10 ms per design on one CPU core, hence only the written rows."""
+    n = np.asarray(cols["K_p"]).size
+    low, where_hz = np.full(n, np.nan), np.full(n, np.nan)
+    rows = np.unique(np.asarray(rows, dtype=np.int64))
+    if rows.size:
+        pick = {k: jnp.asarray(np.asarray(cols[k], float)[rows], jnp.float64)
+                for k in ("m_m", "b_m", "k_s", "F_sat", "V_sat", "K_p", "K_d")}
+        plant = Plant(**{k: pick[k] for k in ("m_m", "b_m", "k_s", "F_sat", "V_sat")})
+        lo, f = sampled_passivity_batch(plant, model.Gains(K_p=pick["K_p"], K_d=pick["K_d"]),
+                                        vs.controller)
+        low[rows], where_hz[rows] = np.asarray(lo, float), np.asarray(f, float)
+    return {"sampled_passivity_min": low, "sampled_passivity_frequency_hz": where_hz}
 
 
 def sampled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> np.ndarray:
@@ -437,7 +438,7 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
     import time
 
     t0 = time.perf_counter()
-    cols = with_sampled_passivity(vs, with_coupled_radius(vs, cols))
+    cols = with_coupled_radius(vs, cols)
     roll, _, _ = rollout_columns(vs, cols, keys, progress=progress, with_radius=False)
     radius = sampled_radius(vs, cols)
     t1 = time.perf_counter()
@@ -461,8 +462,13 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
         for sc in vs.scenarios:
             c.confirm(sc, rows)
         state = c.state()
-    state["timings"] = {"verify_screen_s": t1 - t0,
-                        "verify_confirm_s": time.perf_counter() - t1}
+    t2 = time.perf_counter()
+    if front_rows is not None:  # the rows written: their sampled-loop passivity
+        passed = np.all(state["G"] <= 0, axis=1)
+        rows = np.asarray(front_rows(state["G"], state["met"], passed), dtype=np.int64)
+        state["met"].update(sampled_passivity_rows(vs, cols, rows))
+    state["timings"] = {"verify_screen_s": t1 - t0, "verify_confirm_s": t2 - t1,
+                        "verify_passivity_s": time.perf_counter() - t2}
     state["radius"] = radius
     return state
 

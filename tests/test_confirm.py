@@ -156,7 +156,7 @@ def test_the_written_rows_do_not_move_with_the_screen_step(near_limit):
     out = {}
     for n in (1, 4):
         v = dataclasses.replace(vs, controller=dataclasses.replace(vs.controller, substeps=n))
-        vr = verify.verify(s, v, res.feasible_index, res.front_index, prepare=False)
+        vr = verify.verify(s, v, res.feasible_index, res.front_index)
         front, _ = verify.verified_front(s, vr)
         rej = vr.index[~vr.passed]
         rows = vr.lookup(np.union1d(front, rej[np.isin(rej, res.front_index)]))
@@ -169,3 +169,4 @@ def test_the_written_rows_do_not_move_with_the_screen_step(near_limit):
     np.testing.assert_array_equal(a.margins[r1], b.margins[r4])
     for k in a.metrics:
         np.testing.assert_array_equal(a.metrics[k][r1], b.metrics[k][r4])
+    assert np.isfinite(a.metrics["sampled_passivity_min"][r1]).all()  # every written row

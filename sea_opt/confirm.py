@@ -17,8 +17,11 @@ screening step, scenario by scenario:
      g = value/limit − 1), is NaN, or its screened run diverged; or
    - it orders the front (a rollout objective's scenario) and the design may pass;
    unless the design clearly fails (a margin above +band, or an exact radius margin above 0);
-   then every scenario of every design of the verified front (and of any design the caller
-   names, `front_rows`) until those hold confirmed scenarios only.
+   then, for a scenario whose screen those confirmations contradicted (`untrusted_screens`:
+   a margin's screen error reached the band, or one screened past +band came back passing),
+   every design but those an exact radius rejects; then every scenario of every design of
+   the verified front (and of any design the caller names, `front_rows`) until those hold
+   confirmed scenarios only.
    The reported metric is the mean over the runs; its spread (standard deviation over runs)
    is reported for the static error, and a margin whose mean lies within two standard
    errors (2 sd/√runs) of zero is reported as marginal.
@@ -89,6 +92,21 @@ def scenario_needs(vs, G_screen: np.ndarray, radius: np.ndarray,
         near = ~(np.abs(G_screen[:, cols]) >= vs.screen_band)  # within the band, or NaN
         need = near.any(axis=1) | np.asarray(diverged[sc], bool) | (sc in ordering)
         out[sc] = need & ~fail
+    return out
+
+
+def untrusted_screens(vs, state: dict, radius: np.ndarray) -> dict[str, np.ndarray]:
+    """Per scenario whose screen the confirmations contradicted (a margin's screen error
+    reached the band, or a margin screened past +band came back passing): every row not
+    failing an exact margin, to be confirmed too, so that no verdict of that scenario rests
+    on its screen. Scenarios whose screens held map to no rows."""
+    exact_fail = np.asarray(radius, float) - 1.0 > 0.0
+    holds = np.asarray(state["screen_band_holds_by_margin"], bool)
+    out = {}
+    for sc, cols in scenario_margins(vs).items():
+        bad = bool(cols) and not holds[cols].all()
+        out[sc] = np.flatnonzero(~exact_fail & ~state["scenario_confirmed"][sc]) if bad \
+            else np.empty(0, np.int64)
     return out
 
 
@@ -193,11 +211,13 @@ class Confirmation:
         err = np.where(inside, np.abs(Gs - G), 0.0).max(axis=0) if n else np.zeros(G.shape[1])
         past = fin & (Gs > vs.screen_band) & (G <= 0)
         exact = np.array([c in EXACT_MARGINS for c in vs.constraint_names])
-        holds = bool(np.all(err[~exact] < vs.screen_band) and not past.any())
+        holds_by_margin = exact | ((err < vs.screen_band) & ~past.any(axis=0))
+        holds = bool(holds_by_margin.all())
         conf = np.all(np.stack(list(self.done.values()), axis=1), axis=1) if self.done else \
             np.ones(n, bool)
         return {"G": G, "met": met, "confirmed": conf,
                 "confirmed_by_scenario": dict(self.counts),
                 "scenario_confirmed": {sc: d.copy() for sc, d in self.done.items()},
                 "marginal": marginal_mask(vs, G, sd) & done_m,
-                "screen_error_max": err, "screen_band_holds": holds}
+                "screen_error_max": err, "screen_band_holds": holds,
+                "screen_band_holds_by_margin": holds_by_margin}

@@ -451,6 +451,14 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
     for sc, need in confirm.scenario_needs(vs, c.G_screen, radius, diverged).items():
         c.confirm(sc, np.flatnonzero(need))
     state = c.state()
+    # A scenario whose screen the confirmations contradicted is confirmed for every design
+    # (but those an exact radius rejects): its verdicts then rest on no screened value.
+    untrusted = confirm.untrusted_screens(vs, state, radius)
+    if any(rows.size for rows in untrusted.values()):
+        for sc, rows in untrusted.items():
+            if rows.size:
+                c.confirm(sc, rows)
+        state = c.state()
     for _ in range(c.keys.size + 1):
         if front_rows is None:
             break

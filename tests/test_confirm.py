@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from sea_opt import sweep, verify
+from sea_opt import confirm, sweep, verify
 from sea_opt.study import load_config
 from sea_opt.study import setup as study_setup
 
@@ -170,3 +170,23 @@ def test_the_written_rows_do_not_move_with_the_screen_step(near_limit):
     for k in a.metrics:
         np.testing.assert_array_equal(a.metrics[k][r1], b.metrics[k][r4])
     assert np.isfinite(a.metrics["sampled_passivity_min"][r1]).all()  # every written row
+
+
+def test_a_contradicted_screen_is_confirmed_for_every_design(near_limit):
+    # Hand-built state: the static-error screen was contradicted (its band failed), every
+    # other margin held. Every row of the stiction scenario not yet confirmed is returned,
+    # except a row the exact spectral radius rejects; the other scenarios get none.
+    _, vs, _, _ = near_limit
+    names = list(vs.constraint_names)
+    n = 5
+    holds = np.ones(len(names), bool)
+    holds[names.index("rollout_static_error")] = False
+    state = {"screen_band_holds_by_margin": holds,
+             "scenario_confirmed": {sc: np.zeros(n, bool) for sc in vs.scenarios}}
+    state["scenario_confirmed"]["stiction"][1] = True
+    radius = np.array([0.9, 0.9, 1.2, 0.9, 0.5])  # row 2: sampled loop unstable (exact)
+    out = confirm.untrusted_screens(vs, state, radius)
+    np.testing.assert_array_equal(out["stiction"], [0, 3, 4])
+    assert all(out[sc].size == 0 for sc in vs.scenarios if sc != "stiction")
+    state["screen_band_holds_by_margin"] = np.ones(len(names), bool)
+    assert all(r.size == 0 for r in confirm.untrusted_screens(vs, state, radius).values())

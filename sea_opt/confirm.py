@@ -13,10 +13,11 @@ screening step, scenario by scenario:
 2. confirm: a scenario of a design is rerun in float64 at `verify.reference_substeps` (fixed,
    independent of verify.substeps) over `verify.reference_runs` runs that differ only in their
    sensor draw (the quantizer's phase, uniform over one quantum, and the noise) when
-   - one of its margins lies within `verify.screen_band` of its limit (|g| < band,
-     g = value/limit − 1), is NaN, or its screened run diverged; or
+   - one of its margins is not more than `verify.screen_band` inside its limit
+     (g > −band, g = value/limit − 1: near or past it), is NaN, or its screened run
+     diverged; or
    - it orders the front (a rollout objective's scenario) and the design may pass;
-   unless the design clearly fails (a margin above +band, or an exact radius margin above 0);
+   unless the design clearly fails (an exact radius margin above 0);
    then, for a scenario whose screen those confirmations contradicted (`untrusted_screens`:
    a margin's screen error reached the band, or one screened past +band came back passing),
    every design but those an exact radius rejects; then every scenario of every design of
@@ -27,7 +28,7 @@ screening step, scenario by scenario:
    errors (2 sd/√runs) of zero is reported as marginal.
 
 A scenario left at its screened value is one the screen put more than the band inside every
-limit of it (or a design the screen put more than the band past a limit). Only confirmed
+limit of it (or a design an exact spectral radius rejects). Only confirmed
 values reach pareto.csv and time_domain_rejected.csv. The summary reports, per margin, the
 largest |g_screen − g_confirmed| over the confirmed margins the screen put inside their
 limit, and whether a confirmed margin screened past +band came back passing: where either
@@ -71,13 +72,14 @@ def scenario_margins(vs) -> dict[str, list[int]]:
 
 def clearly_failing(vs, G_screen: np.ndarray, radius: np.ndarray) -> np.ndarray:
     """Rows the screen puts past a limit beyond doubt: an exact margin above 0 (the sampled
-    loop's from `radius`, whatever a screened run did) or a time-stepped one above
-    +screen_band."""
+    loop's from `radius`, whatever a screened run did)."""
     G = np.array(G_screen, float, copy=True)
     names = list(vs.constraint_names)
     G[:, names.index("rollout_sampled_stability")] = np.asarray(radius, float) - 1.0
     exact = np.array([n in EXACT_MARGINS for n in names])
-    return np.any(G > np.where(exact, 0.0, vs.screen_band), axis=1)
+    # Time-stepped margins never reject on their screen: a float32 screen can be off by more
+    # than any band (a limit cycle), so a design it puts past a limit is confirmed too.
+    return np.any(np.where(exact, G, -np.inf) > 0.0, axis=1)
 
 
 def scenario_needs(vs, G_screen: np.ndarray, radius: np.ndarray,
@@ -89,7 +91,7 @@ def scenario_needs(vs, G_screen: np.ndarray, radius: np.ndarray,
     ordering = {VERIFY_OBJECTIVES[o][3] for o in vs.objectives}
     out = {}
     for sc, cols in scenario_margins(vs).items():
-        near = ~(np.abs(G_screen[:, cols]) >= vs.screen_band)  # within the band, or NaN
+        near = ~(G_screen[:, cols] <= -vs.screen_band)  # within the band, past it, or NaN
         need = near.any(axis=1) | np.asarray(diverged[sc], bool) | (sc in ordering)
         out[sc] = need & ~fail
     return out

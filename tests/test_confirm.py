@@ -92,10 +92,10 @@ def test_confirmed_static_error_within_its_band_of_a_finer_reference(near_limit)
 
 
 def test_only_the_scenarios_near_a_limit_are_rerun():
-    """A scenario is rerun in float64 only where one of its margins lies within the band of
-    its limit (either side), is NaN, or its screened run diverged, or where it orders the
-    front; a design the screen puts past +band on any limit, or whose exact spectral radius
-    is at least 1, is rejected without reruns. Hand-built margins, band 0.5."""
+    """A scenario is rerun in float64 only where one of its margins is not more than the band
+    inside its limit (near it or past it), is NaN, or its screened run diverged, or where it
+    orders the front; only a design whose exact spectral radius is at least 1 is rejected
+    without reruns. Hand-built margins, band 0.5."""
     from sea_opt import confirm
 
     names = ("rollout_sampled_stability", "rollout_step_overshoot", "rollout_static_error")
@@ -105,7 +105,7 @@ def test_only_the_scenarios_near_a_limit_are_rerun():
     G = np.array([[-0.1, -0.9, -0.9],     # clear inside both: nothing rerun
                   [-0.1, -0.4, -0.9],     # overshoot within the band: step only
                   [-0.1, -0.9, 0.3],      # static error just past its limit: stiction only
-                  [-0.1, -0.9, 0.7],      # static error past +band: rejected, nothing rerun
+                  [-0.1, -0.9, 0.7],      # static error past +band: stiction still rerun
                   [-0.1, -0.4, np.nan],   # NaN static error: both
                   [np.inf, -0.9, -0.9],   # a screened run diverged (radius below 1): step
                   [0.01, -0.4, -0.4]])    # radius above 1 (exact): rejected, nothing rerun
@@ -113,11 +113,11 @@ def test_only_the_scenarios_near_a_limit_are_rerun():
     diverged = {"step": np.array([0, 0, 0, 0, 0, 1, 0], bool), "stiction": np.zeros(7, bool)}
     need = confirm.scenario_needs(vs, G, radius, diverged)
     np.testing.assert_array_equal(need["step"], [0, 1, 0, 0, 1, 1, 0])
-    np.testing.assert_array_equal(need["stiction"], [0, 0, 1, 0, 1, 0, 0])
+    np.testing.assert_array_equal(need["stiction"], [0, 0, 1, 1, 1, 0, 0])
     # With the static error as an objective, every design that may pass reruns the ramp.
     need = confirm.scenario_needs(dataclasses.replace(vs, objectives=("rollout_static_error",)),
                                   G, radius, diverged)
-    np.testing.assert_array_equal(need["stiction"], [1, 1, 1, 0, 1, 1, 0])
+    np.testing.assert_array_equal(need["stiction"], [1, 1, 1, 1, 1, 1, 0])
 
 
 def test_a_design_confirms_the_same_whichever_designs_share_its_batch(near_limit):

@@ -77,9 +77,9 @@ def verify_keys(rotary: bool) -> dict[str, Key]:
                               "motor limit in the rollouts: eq 12's line when driving and the "
                               "current limit when braking, or eq 12 for both (the paper)"),
         "screen_band": Key(NUM, 0.5, non_negative, "a non-negative number",
-                           "a screened margin within +-screen_band of its limit (value "
-                           "between (1 - band) and (1 + band) x limit) sends that scenario "
-                           "of the design to confirmation; above +band rejects it without"),
+                           "a screened margin not more than screen_band inside its limit "
+                           "(value above (1 - band) x limit, or past it) sends that "
+                           "scenario of the design to confirmation"),
         f"noise_std_{f}": Key(NUM, 0.0, non_negative, "a non-negative number",
                               f"force sensor noise standard deviation [{f}]"),
         f"quantization_{f}": Key(NUM, 0.0, non_negative, "a non-negative number",

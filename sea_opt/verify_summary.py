@@ -107,6 +107,7 @@ def _confirmation_summary(vr: VerifyResult) -> dict:
     if holds is None:
         holds = all(x < vs.screen_band for n, x in err.items() if n not in confirm.EXACT_MARGINS)
     holds = holds or int((~vr.confirmed).sum()) == 0
+    bad = [n for n, x in err.items() if n not in confirm.EXACT_MARGINS and not x < vs.screen_band]
     marg = vr.marginal.any(axis=1) if vr.marginal is not None else np.zeros(vr.index.size, bool)
     return {
         "confirmed": int(vr.confirmed.sum()), "screened_only": int((~vr.confirmed).sum()),
@@ -124,11 +125,12 @@ def _confirmation_summary(vr: VerifyResult) -> dict:
                  f"{vs.reference_runs} runs over the sensor quantizer phase and noise); "
                  "every design of pareto.csv and time_domain_rejected.csv is. A scenario is "
                  "left at its float32 screen only where the screen put every margin of it "
-                 f"more than {vs.screen_band:g} inside its limit, or the design more than "
-                 f"{vs.screen_band:g} past a limit (spectral radii: exact, float64); "
-                 "screen_margin_error_max: largest |g_screen - g_confirmed| over confirmed "
-                 "margins screened inside their limit; marginal: a margin within two standard "
-                 "errors of 0"
-                 + ("" if holds else "; WARNING: the screen's error reached the band: a "
-                    "screened-only design may be misjudged")),
+                 f"more than {vs.screen_band:g} inside its limit, or an exact spectral radius "
+                 "(float64) rejected the design; screen_margin_error_max: largest "
+                 "|g_screen - g_confirmed| over confirmed margins screened inside their "
+                 "limit; marginal: a margin within two standard errors of 0"
+                 + ("" if holds else "; the confirmations contradicted the screen ("
+                    + (", ".join(bad) or "a margin screened past +band came back passing")
+                    + "): such a scenario is confirmed for every design the exact radius "
+                    "does not reject")),
     }

@@ -11,6 +11,11 @@ const PALETTE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b
 const CONFIG = { displaylogo: false, responsive: true, displayModeBar: false };
 const FREQ_HZ = Array.from({ length: 400 }, (_, i) => 0.1 * Math.pow(1e4, i / 399));
 
+// A grid index is an integer of up to 16 digits: written whole, never rounded.
+function indexText(x) {
+  return Number.isFinite(x) ? String(Math.round(x)) : fmt(x);
+}
+
 function fmt(x, digits = 6) {
   if (typeof x === "string") return x;
   if (x === null || x === undefined || Number.isNaN(x)) return "";
@@ -252,7 +257,7 @@ function main(D) {
   function table(r) {
     if (r === null) return "<p class='hint'>click a front design</p>";
     let h = `<table><tr><th>pareto.csv row</th><td data-key="row">${r + 1}</td><td></td></tr>` +
-      `<tr><th>index</th><td data-key="index">${fmt(F.index[r])}</td><td></td></tr>`;
+      `<tr><th>index</th><td data-key="index">${indexText(F.index[r])}</td><td></td></tr>`;
     for (const [c, name, unit] of detailKeys) h += `<tr><th>${name}</th><td data-key="${c}">${fmt(F[c][r])}</td><td>${unit}</td></tr>`;
     return h + "</table>";
   }
@@ -266,7 +271,7 @@ function main(D) {
     const rot = full && D.rotary;
     const k = rot ? { m: "m_m_kg_m2", b: "b_m_N_m_s_per_rad", s: "k_s_N_m_per_rad", f: "F_sat_N_m", v: "V_sat_rad_per_s", c: "coulomb_N_m", st: "stiction_N_m" }
       : { m: "m_m_kg", b: "b_m_N_s_per_m", s: "k_s_N_per_m", f: "F_sat_N", v: "V_sat_m_per_s", c: "coulomb_N", st: "stiction_N" };
-    const where = `study ${D.study}, pareto.csv row ${r + 1}` + (Number.isFinite(F.index[r]) ? ` (index ${fmt(F.index[r])})` : "");
+    const where = `study ${D.study}, pareto.csv row ${r + 1}` + (Number.isFinite(F.index[r]) ? ` (index ${indexText(F.index[r])})` : "");
     let t = `# sea-opt design file\n# exported from report.html: ${where}\n# ${F.motor[r]} / ${F.transmission[r]}, spring k_s = ${fmt(F["k_s_" + U.k][r])} ${U.stiff}; the plant's k_s below is the spring in series with the transmission\n` +
       "# run: sea-opt simulate --design design.toml --scenario step --amplitude-N 100 --out traj.csv\n";
     if (D.rotary && !full) t += "# rotary study: rotary values (kg m², N m s/rad, N m/rad, N m, rad/s) under the linear key names\n";

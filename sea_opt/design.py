@@ -322,6 +322,9 @@ def design_from_csv_row(path: str | Path, row: int) -> Design:
         except ValueError:
             raise UserError(f"{p}: row {row}, column {effective!r}: expected a number, got "
                             f"{cells.get(effective, '')!r}") from None
+        if not (math.isfinite(vals[pk["k_s"]]) and vals[pk["k_s"]] > 0):
+            raise UserError(f"{p}: row {row}, column {effective!r}: expected a positive "
+                            f"finite number, got {cells.get(effective)!r}")
     return Design(**{f: vals[pk[f]] for f in PLANT_FIELDS}, K_p=vals["K_p"],
                   K_d=vals["K_d_s"], rotary=units == "rotary",
                   motor=cells.get("motor", ""), transmission=cells.get("transmission", ""),

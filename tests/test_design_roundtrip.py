@@ -144,6 +144,13 @@ def test_bad_row_and_bad_csv_name_the_place(tmp_path, capsys):
     assert main(["design", "export", str(LINEAR), "--row", "1", "--out", str(mine)]) == 2
     assert "not written by sea-opt" in capsys.readouterr().err
     assert mine.read_text() == "my notes\n"
+    # a k_effective cell that is not a number is named by row and column
+    broken = tmp_path / "broken.csv"
+    broken.write_text("m_m_kg,b_m_N_s_per_m,k_s_N_per_m,k_effective_N_per_m,F_sat_N,"
+                      "V_sat_m_per_s,K_p,K_d_s\n2,40,1e5,abc,500,1,5,0.01\n")
+    assert main(["design", "export", str(broken), "--row", "1", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "row 1" in err and "'k_effective_N_per_m'" in err and not out.exists()
 
 
 def test_evaluate_reads_pareto_csv_and_agrees_with_the_study(tmp_path, capsys):

@@ -46,6 +46,15 @@ SCENARIO_KINDS = ("step", "ramp", "sine", "chirp", "recorded", "load-motion",
 """Names accepted by `make_scenario` and `sea-opt simulate --scenario`."""
 
 
+def _check_step_amplitude(owner: str, amplitude_N: float) -> None:
+    """A force step's amplitude [N]: finite and non-zero (rise and settling are measured
+    relative to it)."""
+    _check(owner, "amplitude_N", amplitude_N)
+    if amplitude_N == 0:
+        raise ValueError(f"{owner}.amplitude_N must be non-zero (rise and settling are "
+                         "measured relative to it)")
+
+
 def _check(owner: str, name: str, value: float, *, positive: bool = False,
            non_negative: bool = False) -> None:
     ok = isinstance(value, int | float) and math.isfinite(value)
@@ -123,10 +132,7 @@ class Step(_Base):
     def __post_init__(self) -> None:
         if not _concrete(self.amplitude_N, self.start_s):
             return  # rebuilt from PyTree leaves (traced): validated when first made
-        _check("Step", "amplitude_N", self.amplitude_N)
-        if self.amplitude_N == 0:
-            raise ValueError("Step.amplitude_N must be non-zero (rise and settling are "
-                             "measured relative to it)")
+        _check_step_amplitude("Step", self.amplitude_N)
         _check("Step", "start_s", self.start_s, non_negative=True)
         self._check_common()
         if self.start_s >= self.horizon_s:
@@ -307,10 +313,7 @@ class WallImpact(_Base):
     def __post_init__(self) -> None:
         if not _concrete(self.amplitude_N, self.gap_m):
             return  # rebuilt from PyTree leaves (traced): validated when first made
-        _check("WallImpact", "amplitude_N", self.amplitude_N)
-        if self.amplitude_N == 0:
-            raise ValueError("WallImpact.amplitude_N must be non-zero (rise and settling are "
-                             "measured relative to it)")
+        _check_step_amplitude("WallImpact", self.amplitude_N)
         _check("WallImpact", "gap_m", self.gap_m, non_negative=True)
         self._check_common()
 

@@ -397,6 +397,16 @@ def with_coupled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> dict
                 coupled_worst_stiffness=k_e)
 
 
+def _linear_loop(cols: dict[str, np.ndarray], rows: np.ndarray | None = None
+                 ) -> tuple[Plant, model.Gains]:
+    """(Plant, Gains) in float64 of the designs `rows` of `cols` (all rows: None)."""
+    def col(k):
+        a = np.asarray(cols[k], float)
+        return jnp.asarray(a if rows is None else a[rows], jnp.float64)
+    plant = Plant(**{k: col(k) for k in ("m_m", "b_m", "k_s", "F_sat", "V_sat")})
+    return plant, model.Gains(K_p=col("K_p"), K_d=col("K_d"))
+
+
 def sampled_passivity_rows(vs: VerifySettings, cols: dict[str, np.ndarray],
                            rows: np.ndarray) -> dict[str, np.ndarray]:
     """The sampled loop's passivity of designs `rows` (NaN elsewhere: rows no output writes):
@@ -407,11 +417,7 @@ def sampled_passivity_rows(vs: VerifySettings, cols: dict[str, np.ndarray],
     low, where_hz = np.full(n, np.nan), np.full(n, np.nan)
     rows = np.unique(np.asarray(rows, dtype=np.int64))
     if rows.size:
-        pick = {k: jnp.asarray(np.asarray(cols[k], float)[rows], jnp.float64)
-                for k in ("m_m", "b_m", "k_s", "F_sat", "V_sat", "K_p", "K_d")}
-        plant = Plant(**{k: pick[k] for k in ("m_m", "b_m", "k_s", "F_sat", "V_sat")})
-        lo, f = sampled_passivity_batch(plant, model.Gains(K_p=pick["K_p"], K_d=pick["K_d"]),
-                                        vs.controller)
+        lo, f = sampled_passivity_batch(*_linear_loop(cols, rows), vs.controller)
         low[rows], where_hz[rows] = np.asarray(lo, float), np.asarray(f, float)
     return {"sampled_passivity_min": low, "sampled_passivity_frequency_hz": where_hz}
 
@@ -420,11 +426,7 @@ def sampled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> np.ndarra
     """Float64 spectral radius of the sampled linear loop of every design (one batch)."""
     if np.asarray(cols["K_p"]).size == 0:
         return np.empty(0)
-    plant = Plant(**{k: jnp.asarray(cols[k], jnp.float64) for k in ("m_m", "b_m", "k_s",
-                                                                     "F_sat", "V_sat")})
-    gains = model.Gains(K_p=jnp.asarray(cols["K_p"], jnp.float64),
-                        K_d=jnp.asarray(cols["K_d"], jnp.float64))
-    return np.asarray(_radius(plant, gains, vs.controller), float)
+    return np.asarray(_radius(*_linear_loop(cols), vs.controller), float)
 
 
 def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,

@@ -48,10 +48,16 @@ EXACT_MARGINS = ("rollout_sampled_stability", "coupled_stability")
 """Margins computed without time stepping (spectral radii of the linear sampled loop and of
 actuator + load), in float64 for every design: the same at any sub-step, never confirmed."""
 
-BATCH_DESIGNS = 128
+BATCH_DESIGNS = 64
 """Designs per batch of the confirmation (× reference_runs runs): every batch has this fixed
 shape, so a design's confirmed numbers are bitwise the same whichever designs share its
-batch, and one compiled program per scenario serves every confirmation round."""
+batch, and one compiled program per scenario serves every confirmation round and the
+figures' trajectories (sea_opt.verify_trajectories)."""
+
+
+def confirmation_batch(vs) -> int:
+    """Rollouts per confirmation batch: BATCH_DESIGNS designs × verify.reference_runs."""
+    return BATCH_DESIGNS * vs.reference_runs
 
 
 def reference_keys(keys: np.ndarray, runs: int) -> np.ndarray:
@@ -162,7 +168,8 @@ class Confirmation:
         ctl, sensor = reference_settings(vs)
         roll, _, _ = self._roll(vs, rep, reference_keys(self.keys[rows], runs),
                                 controller=ctl, dtype=np.float64, sensor=sensor,
-                                scenarios=(sc,), batch=BATCH_DESIGNS * runs, with_radius=False)
+                                scenarios=(sc,), batch=confirmation_batch(vs), with_radius=False,
+                                trajectory_program=True)
         for f, a in roll[sc].items():
             self.runs[sc][f][rows] = np.asarray(a).reshape(rows.size, runs)
         self.done[sc][rows] = True

@@ -29,6 +29,7 @@ depend on which other designs are verified. Units: SI inside (N, m, s; rotary N 
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
@@ -42,6 +43,7 @@ from ._types import TWO_PI
 from .coupled import sampled_passivity_batch, worst_radius
 from .hardware import Plant
 from .objectives import VERIFY_OBJECTIVES
+from .parallel import Background, ordered_map
 from .progress import Progress
 from .rollout import (
     CPU_COMPILER_OPTIONS,
@@ -253,11 +255,17 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
                     keep_trajectory: bool = False, progress=None, *,
                     controller: Controller | None = None, dtype=np.float32,
                     scenarios: tuple[str, ...] | None = None, sensor: Sensor | None = None,
-                    batch: int | None = None, with_radius: bool = True):
+                    batch: int | None = None, with_radius: bool = True,
+                    trajectory_program: bool = False, compile_only: bool = False):
     """The [verify] scenarios of designs given as `plant_columns` (rollouts in `dtype`, padded
     batches of vs.chunk_size, or of exactly `batch` designs each; design i's sensor noise
     seeded by fold_in(seed, keys[i])). `controller`, `scenarios` and `sensor` default to the
     settings' own; with_radius=False skips the spectral radius (returned empty).
+    trajectory_program: run the program that also records trajectories even when they are
+    not kept (the same metrics, bit for bit): the float64 confirmation and
+    sea_opt.verify_trajectories then share one compiled program per scenario.
+    compile_only: compile the first batch's program of every scenario and run nothing
+    (returns None): a later call of the same shapes then only runs.
     progress: a sea_opt.progress.Progress told of each batch (designs x scenarios), or None.
 
     Returns (dict scenario → metric name → array, spectral radius, trajectories)."""
@@ -286,20 +294,35 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
         batches.append((m, p, g, keys[sl]))
         if with_radius:
             radius.append(np.asarray(_radius(p, g, controller))[:m])
-    for name in (vs.scenarios if scenarios is None else scenarios):
-        parts = []
-        for m, p, g, k in batches:
-            met, traj = _rollouts(p, g, k, vs.seed, _scenario(vs, name), controller,
-                                  _friction(vs, name), sensor, limits,
-                                  keep_trajectory=keep_trajectory)
-            met = jax.device_get(met)
-            parts.append({f: np.asarray(getattr(met, f))[:m] for f in
-                          met.__dataclass_fields__})
-            if progress is not None:
-                progress.update(m)
-            if keep_trajectory:
-                trajs.setdefault(name, []).append(jax.tree_util.tree_map(
-                    lambda x, m=m: np.asarray(x)[:m], jax.device_get(traj)))
+    names = tuple(vs.scenarios if scenarios is None else scenarios)
+    if compile_only:
+        for name in names:
+            for _m, p, g, k in batches[:1]:
+                _rollouts.lower(p, g, k, vs.seed, _scenario(vs, name), controller,
+                                _friction(vs, name), sensor, limits,
+                                keep_trajectory=keep_trajectory or trajectory_program).compile()
+        return None
+
+    def job(item):  # one (scenario, batch): independent of every other, run on any thread
+        name, (m, p, g, k) = item
+        met, traj = _rollouts(p, g, k, vs.seed, _scenario(vs, name), controller,
+                              _friction(vs, name), sensor, limits,
+                              keep_trajectory=keep_trajectory or trajectory_program)
+        met = jax.device_get(met)
+        part = {f: np.asarray(getattr(met, f))[:m] for f in met.__dataclass_fields__}
+        if keep_trajectory:
+            traj = jax.tree_util.tree_map(lambda x: np.asarray(x)[:m], jax.device_get(traj))
+        return name, m, part, traj if keep_trajectory else None
+
+    done: dict[str, list] = {name: [] for name in names}
+    for name, m, part, traj in ordered_map(job, [(nm, b) for nm in names for b in batches]):
+        done[name].append(part)
+        if progress is not None:
+            progress.update(m)
+        if keep_trajectory:
+            trajs.setdefault(name, []).append(traj)
+    for name in names:
+        parts = done[name]
         if parts:
             out[name] = {f: np.concatenate([q[f] for q in parts]) for f in parts[0]}
         else:  # no design to roll out (nothing feasible): empty columns, same names
@@ -416,17 +439,67 @@ def sampled_passivity_rows(vs: VerifySettings, cols: dict[str, np.ndarray],
     n = np.asarray(cols["K_p"]).size
     low, where_hz = np.full(n, np.nan), np.full(n, np.nan)
     rows = np.unique(np.asarray(rows, dtype=np.int64))
-    if rows.size:
-        lo, f = sampled_passivity_batch(*_linear_loop(cols, rows), vs.controller)
-        low[rows], where_hz[rows] = np.asarray(lo, float), np.asarray(f, float)
+    for start in range(0, rows.size, PASSIVITY_BATCH):
+        part = rows[start:start + PASSIVITY_BATCH]
+        lo, f = sampled_passivity_batch(*_linear_loop(cols, _pad(part, PASSIVITY_BATCH)),
+                                        vs.controller)
+        low[part] = np.asarray(lo, float)[:part.size]
+        where_hz[part] = np.asarray(f, float)[:part.size]
     return {"sampled_passivity_min": low, "sampled_passivity_frequency_hz": where_hz}
 
 
+PASSIVITY_BATCH = 32
+"""Designs per call of the sampled-passivity program (padded): one compiled shape whatever
+the number of written rows, so it can be compiled before they are known."""
+
+
+_COMPILED_AHEAD: set[int] = set()
+_AHEAD_LOCK = threading.Lock()
+
+
+def compile_ahead(vs: VerifySettings) -> None:
+    """Compile the programs of the confirmation (every scenario, float64, its batch shape;
+    sea_opt.verify_trajectories runs the same ones), the spectral radius and the sampled
+    passivity, on placeholder designs: the calls on the real designs then only run. Meant
+    for a background thread (sea_opt.parallel.Background) while the screen runs. Once per
+    settings in a process (a later call returns at once)."""
+    try:
+        key = hash(vs)
+    except TypeError:
+        key = None
+    if key is not None:
+        with _AHEAD_LOCK:
+            if key in _COMPILED_AHEAD:
+                return
+            _COMPILED_AHEAD.add(key)
+    ctl, sensor = confirm.reference_settings(vs)
+    n = max(confirm.confirmation_batch(vs), RADIUS_BATCH, PASSIVITY_BATCH)
+    one = np.ones(n)
+    cols = {"m_m": one, "b_m": one, "k_s": 1e3 * one, "F_sat": 1e3 * one, "V_sat": one,
+            "K_p": one, "K_d": 0.01 * one}
+    rollout_columns(vs, cols, np.zeros(n, np.uint32), controller=ctl, dtype=np.float64,
+                    sensor=sensor, batch=confirm.confirmation_batch(vs), with_radius=False,
+                    trajectory_program=True, compile_only=True)
+    _radius.lower(*_linear_loop(cols, np.arange(RADIUS_BATCH)), vs.controller).compile()
+    sampled_passivity_batch.lower(*_linear_loop(cols, np.arange(PASSIVITY_BATCH)),
+                                  vs.controller).compile()
+
+
+RADIUS_BATCH = 1024
+"""Designs per call of the spectral-radius program (padded): one compiled shape serves the
+screen and sea_opt.verify_trajectories alike."""
+
+
 def sampled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> np.ndarray:
-    """Float64 spectral radius of the sampled linear loop of every design (one batch)."""
-    if np.asarray(cols["K_p"]).size == 0:
-        return np.empty(0)
-    return np.asarray(_radius(*_linear_loop(cols), vs.controller), float)
+    """Float64 spectral radius of the sampled linear loop of every design (batches of
+    RADIUS_BATCH, padded; a design's radius does not depend on its batch)."""
+    n = np.asarray(cols["K_p"]).size
+    out = []
+    for start in range(0, n, RADIUS_BATCH):
+        rows = _pad(np.arange(start, min(n, start + RADIUS_BATCH)), RADIUS_BATCH)
+        out.append(np.asarray(_radius(*_linear_loop(cols, rows), vs.controller),
+                              float)[:min(n, start + RADIUS_BATCH) - start])
+    return np.concatenate(out) if out else np.empty(0)
 
 
 def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
@@ -440,6 +513,9 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
     import time
 
     t0 = time.perf_counter()
+    # The confirmation's programs compile on another core while the screen runs.
+    ahead = Background(lambda: compile_ahead(vs) if keys.size else None,
+                       "sea-opt-compile-ahead")
     cols = with_coupled_radius(vs, cols)
     roll, _, _ = rollout_columns(vs, cols, keys, progress=progress, with_radius=False)
     radius = sampled_radius(vs, cols)
@@ -477,6 +553,7 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
         passed = np.all(state["G"] <= 0, axis=1)
         rows = np.asarray(front_rows(state["G"], state["met"], passed), dtype=np.int64)
         state["met"].update(sampled_passivity_rows(vs, cols, rows))
+    ahead.join()
     state["timings"] = {"verify_screen_s": t1 - t0, "verify_confirm_s": t2 - t1,
                         "verify_passivity_s": time.perf_counter() - t2}
     state["radius"] = radius

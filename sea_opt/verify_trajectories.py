@@ -4,13 +4,10 @@ the report: the run drawn is the first of each design's float64 confirmation run
 
 from __future__ import annotations
 
-import atexit
-import threading
-
 import numpy as np
 
 from . import confirm
-from .verify import plant_columns, rollout_columns
+from .verify import plant_columns, rollout_columns, sampled_radius
 from .verify_settings import VerifySettings
 
 
@@ -24,44 +21,6 @@ def trajectories(s, vs: VerifySettings, index: np.ndarray) -> dict:
     values = np.stack([ds.k_s[ik], ds.g1[i1], ds.g2[i2]], axis=1)
     keys = np.asarray(index, dtype=np.int64).astype(np.uint32)
     return design_trajectories(s, vs, ic, values, keys)
-
-
-TRAJECTORY_BATCH = 256
-"""Designs per batch of `design_trajectories` (padded): one fixed shape, so its programs can
-be compiled before the designs are known (`prepare_trajectory_programs`)."""
-
-_preparing: list[threading.Thread] = []
-
-
-def prepare_trajectory_programs(vs: VerifySettings) -> None:
-    """Start compiling `design_trajectories`' programs (every scenario, float64, the
-    reference step, TRAJECTORY_BATCH designs) in a background thread: one call on placeholder
-    designs fills jax's cache, so the call on the drawn designs only runs. Returns at once;
-    `design_trajectories` waits for it. Errors there are left to the real call to raise."""
-    ctl, sensor = confirm.reference_settings(vs)
-    n = TRAJECTORY_BATCH
-    one = np.ones(n)
-    cols = {"m_m": one, "b_m": one, "k_s": 1e3 * one, "F_sat": 1e3 * one, "V_sat": one,
-            "K_p": one, "K_d": 0.01 * one}
-
-    def work():
-        try:
-            rollout_columns(vs, cols, np.zeros(n, np.uint32), keep_trajectory=True,
-                            controller=ctl, dtype=np.float64, sensor=sensor, batch=n)
-        except Exception:  # noqa: BLE001  (the real call reports it)
-            pass
-
-    th = threading.Thread(target=work, name="sea-opt-trajectory-compile", daemon=True)
-    if not _preparing:
-        atexit.register(wait_for_trajectory_programs)  # never exit mid-compile
-    th.start()
-    _preparing.append(th)
-
-
-def wait_for_trajectory_programs() -> None:
-    """Join the threads `prepare_trajectory_programs` started."""
-    while _preparing:
-        _preparing.pop().join()
 
 
 def design_trajectories(s, vs: VerifySettings, combo: np.ndarray, values: np.ndarray,
@@ -85,11 +44,13 @@ def design_trajectories(s, vs: VerifySettings, combo: np.ndarray, values: np.nda
 
     ref_keys = confirm.reference_keys(np.asarray(keys, dtype=np.uint32), vs.reference_runs)
     ctl, sensor = confirm.reference_settings(vs)
-    wait_for_trajectory_programs()
-    roll, radius, trajs = rollout_columns(vs, cols, ref_keys[::vs.reference_runs],
-                                          keep_trajectory=True, controller=ctl,
-                                          dtype=np.float64, sensor=sensor,
-                                          batch=TRAJECTORY_BATCH)
+    # The confirmation's batch shape and program (sea_opt.confirm.confirmation_batch), so
+    # nothing is compiled here that the confirmation compiled already.
+    roll, _, trajs = rollout_columns(vs, cols, ref_keys[::vs.reference_runs],
+                                     keep_trajectory=True, controller=ctl, dtype=np.float64,
+                                     sensor=sensor, batch=confirm.confirmation_batch(vs),
+                                     with_radius=False)
+    radius = sampled_radius(vs, cols)
     out = {name: {k: np.asarray(getattr(t, k)) for k in t.__dataclass_fields__}
            for name, t in trajs.items()}
     out["F_sat"] = cols["F_sat"]

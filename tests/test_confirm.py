@@ -190,3 +190,38 @@ def test_a_contradicted_screen_is_confirmed_for_every_design(near_limit):
     assert all(out[sc].size == 0 for sc in vs.scenarios if sc != "stiction")
     state["screen_band_holds_by_margin"] = np.ones(len(names), bool)
     assert all(r.size == 0 for r in confirm.untrusted_screens(vs, state, radius).values())
+
+
+def test_numbers_do_not_depend_on_the_number_of_threads(near_limit, monkeypatch):
+    """The screen's scenarios and the confirmation's fixed-size batches run on as many
+    threads as there are cores (sea_opt.parallel); each call computes what it computes
+    alone, so one thread and four give the same bits."""
+    from sea_opt import parallel
+
+    s, vs, cols, keys = near_limit
+    every = lambda G, met, ok: np.arange(len(ok))  # noqa: E731  (confirm every scenario)
+    out = {}
+    for threads in (1, 4):
+        monkeypatch.setattr(parallel, "usable_cores", lambda t=threads: t)
+        # two confirmation batches (reference_runs = 4: 64 designs x 4 runs per batch)
+        rep = {k: np.tile(np.asarray(v), 12) for k, v in cols.items()}
+        out[threads] = verify.screen_and_confirm(vs, rep, np.arange(72, dtype=np.uint32),
+                                                 front_rows=every)
+    assert out[1]["confirmed"].all() and out[4]["confirmed"].all()
+    np.testing.assert_array_equal(out[1]["G"], out[4]["G"])
+    for k in out[1]["met"]:
+        np.testing.assert_array_equal(out[1]["met"][k], out[4]["met"][k])
+
+
+def test_ordered_map_keeps_the_order_of_its_inputs():
+    import time
+
+    from sea_opt import parallel
+
+    def slow_first(i):  # the first item finishes last
+        time.sleep(0.05 if i == 0 else 0.0)
+        return i * i
+
+    assert list(parallel.ordered_map(slow_first, range(6), threads=3)) == \
+        [i * i for i in range(6)]
+    assert list(parallel.ordered_map(slow_first, range(3), threads=1)) == [0, 1, 4]

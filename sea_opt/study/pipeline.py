@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import checkpoint as ckpt
-from .. import infeasibility, jobsize, quality, verify_summary, verify_trajectories
+from .. import infeasibility, jobsize, quality, verify_summary
 from .. import verify as verify_stage
 from ..errors import ConfigError
 from ..progress import Progress
@@ -84,10 +84,7 @@ def time_domain_stage(s: Setup, o: Outcome, quiet: bool) -> None:
     o.cf_front, o.cf_front_f = res.front_index, res.front_f
     if s.verify is None:
         return
-    prepare = ((lambda: verify_trajectories.prepare_trajectory_programs(s.verify))
-               if s.config["outputs"]["plots"] else None)
-    o.vr = verify_stage.verify(s, s.verify, res.feasible_index, o.cf_front, quiet=quiet,
-                               after_screen=prepare)
+    o.vr = verify_stage.verify(s, s.verify, res.feasible_index, o.cf_front, quiet=quiet)
     res.front_index, res.front_f = verify_stage.verified_front(s, o.vr)
     o.verify_summary = verify_summary.summary(s, o.vr, o.cf_front, res.front_index)
     res.timings.update(o.vr.timings)

@@ -442,9 +442,12 @@ def test_sampled_loop_margin_gradient_and_refinement(tmp_path):
     rev = np.asarray(jax.vmap(jax.grad(margin))(Y, C))
     fwd = np.asarray(jax.vmap(jax.jacfwd(margin))(Y, C))
     eps = 1e-6
+    steps = jnp.asarray(np.concatenate([np.eye(3), -np.eye(3)]) * eps)  # +h e_j, then −h e_j
+    # the forward value at Y ± h e_j: one compiled call per design
+    at = jax.jit(jax.vmap(margin, in_axes=(0, None)))
     for i in range(Y.shape[0]):
-        fd = np.array([(float(margin(Y[i] + eps * e, C[i])) - float(margin(Y[i] - eps * e, C[i])))
-                       / (2 * eps) for e in np.eye(3)])
+        v = np.asarray(at(Y[i][None, :] + steps, C[i]))
+        fd = (v[:3] - v[3:]) / (2 * eps)
         np.testing.assert_allclose(rev[i], fd, rtol=1e-6, atol=1e-9)
         np.testing.assert_allclose(fwd[i], fd, rtol=1e-6, atol=1e-9)
     r = refine.refine(s, refine.RefineSettings(scalarizations=4, focus_scalarizations=4))

@@ -28,7 +28,8 @@ def _r(x: np.ndarray, digits: int = 6, infinite: bool = False) -> list:
     None or (infinite=True) the strings 'inf' and '-inf'."""
     a = np.asarray(x, dtype=np.float64).ravel()
     ok = np.isfinite(a)
-    out = np.char.mod(f"%.{digits}g", np.where(ok, a, 0.0)).astype(np.float64).tolist()
+    spec = f".{digits}g"
+    out = [float(format(v, spec)) for v in np.where(ok, a, 0.0).tolist()]
     for i in np.flatnonzero(~ok):
         v = a[i]
         out[i] = ("inf" if v > 0 else "-inf") if infinite and np.isinf(v) else None

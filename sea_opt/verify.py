@@ -566,7 +566,7 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
     """Select the designs, screen and confirm their rollouts (sea_opt.confirm), and return
     their metrics, margins and verdicts (quiet=False: a progress line on stderr for the
     screen, sea_opt.progress; after_screen: called once the screen is done, when there are
-    designs, e.g. to compile sea_opt.verify_trajectories' programs alongside)."""
+    designs)."""
     import time
 
     t0 = time.perf_counter()
@@ -574,8 +574,6 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
     t1 = time.perf_counter()
     cols = _plants(s, index)
     keys = np.asarray(index, dtype=np.int64).astype(np.uint32)
-    # e.g. the trajectory programs compile while the confirmation runs (after the screen,
-    # whose own compilation they would compete with)
     after_screen = after_screen if index.size else None
 
     cf_rows = np.flatnonzero(np.isin(index, front_index))

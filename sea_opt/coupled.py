@@ -244,7 +244,12 @@ def sampled_output_impedance(omega: Array, plant: Plant, gains: Gains,
                    jnp.stack([-k / m, -b / m, o1 / m, k / m]),
                    jnp.stack([z0, z0, z0, z0]),
                    jnp.stack([z0, z0, z0, jw])])
-    E = expm_small(M * T)
+    # One 5×5 exponential gives both matrix functions needed: with N = M − jω I,
+    # expm([[Nᵀ, e₀], [0, 0]] T) holds e^{NᵀT} (top left; e^{MT} = e^{jωT} (e^{NᵀT})ᵀ) and
+    # ∫₀ᵀ e^{Nᵀτ} e₀ dτ (top right), the first row of ∫₀ᵀ e^{−jωτ} e^{Mτ} dτ used below.
+    N = M - jw * jnp.eye(4, dtype=cdt)
+    X = expm_small(jnp.zeros((5, 5), cdt).at[:4, :4].set(N.T).at[0, 4].set(o1) * T)
+    E = jnp.exp(jw * T) * X[:4, :4].T
     phi, gam, W = E[:2, :2], E[:2, 2], E[:2, 3]
     # One period of the loop: z = (x_m, v_m, e_{k−1}, D_{k−1}, queued commands), input x_l,k.
     n = 4 + dly
@@ -263,13 +268,9 @@ def sampled_output_impedance(omega: Array, plant: Plant, gains: Gains,
     Z = jnp.stack(rows)
     zbar = _solve_small(jnp.exp(jw * T) * eye - Z, jnp.stack(ins))
     cmd = jnp.sum(c_row * zbar) + c_in
-    # ∫₀ᵀ e^{−jωτ} y(τ) dτ = ∫₀ᵀ e^{(M − jω)τ} dτ y(0): the top-right block of one 8×8
-    # exponential.
-    N = M - jw * jnp.eye(4, dtype=cdt)
-    big = jnp.zeros((8, 8), cdt).at[:4, :4].set(N).at[:4, 4:].set(jnp.eye(4, dtype=cdt))
-    integral = expm_small(big * T)[:4, 4:]
+    # ∫₀ᵀ e^{−jωτ} x_m(τ) dτ = (first row of ∫₀ᵀ e^{(M − jω)τ} dτ) · y(0).
     y0 = jnp.stack([zbar[0], zbar[1], cmd, o1])
-    x_int = matmul_small(integral[0:1], y0[:, None])[0, 0]
+    x_int = matmul_small(X[:4, 4][None, :], y0[:, None])[0, 0]
     F1 = k * (x_int - c(T)) / c(T)
     return -F1 / jw
 

@@ -158,7 +158,7 @@ class Confirmation:
         if rows.size == 0:
             return
         vs, runs = self.vs, self.vs.reference_runs
-        rep = {k: np.repeat(np.asarray(v)[rows], runs) for k, v in self.cols.items()}
+        rep = {k: np.repeat(np.asarray(v)[rows], runs, axis=0) for k, v in self.cols.items()}
         ctl, sensor = reference_settings(vs)
         roll, _, _ = self._roll(vs, rep, reference_keys(self.keys[rows], runs),
                                 controller=ctl, dtype=np.float64, sensor=sensor,

@@ -37,7 +37,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import confirm, kernel, model, pareto, space
+from . import confirm, kernel, model, pareto, space, verify_drivetrain
 from ._types import TWO_PI
 from .coupled import sampled_passivity_batch, worst_radius
 from .hardware import Plant
@@ -123,16 +123,18 @@ def select(s, vs: VerifySettings, feasible_index: np.ndarray | None,
 @partial(jax.jit, static_argnames=("controller", "sensor", "keep_trajectory"),
          compiler_options=CPU_COMPILER_OPTIONS)
 def _rollouts(plant, gains, index, seed, scenario, controller, friction, sensor, limits,
-              keep_trajectory=False):
-    """Batched rollout_one (batch axis first) with per-design noise keys fold_in(seed, index)."""
+              keep_trajectory=False, drivetrain=None):
+    """Batched rollout_one (batch axis first) with per-design noise keys fold_in(seed, index);
+    drivetrain: a batched Drivetrain (sea_opt.verify_drivetrain), or None (linear spring)."""
     base = jax.random.key(seed)
 
-    def one(p, g, i):
+    def one(p, g, i, dt):
         key = jax.random.fold_in(base, i)
+        kw = {} if dt is None else {"drivetrain": dt}
         return rollout_one(p, g, scenario, controller, friction, sensor, limits, key,
-                           keep_trajectory, check_stability=False)  # `_radius` has it
+                           keep_trajectory, check_stability=False, **kw)  # `_radius` has it
 
-    return jax.vmap(one)(plant, gains, index)
+    return jax.vmap(one)(plant, gains, index, drivetrain)
 
 
 @partial(jax.jit, static_argnames=("controller",))
@@ -168,6 +170,9 @@ def plant_columns(s, combo: np.ndarray, k_s: np.ndarray, g1: np.ndarray,
         p64, jnp.asarray(g1), jnp.asarray(g2), s.space.gain_mode == "targets"))
     cols.update(K_p=np.asarray(gains.K_p), K_d=np.asarray(gains.K_d), omega_n=np.asarray(w_n),
                 B_emf=np.asarray(b_emf))
+    vs = s.verify
+    if vs is not None and vs.drivetrain is not None:  # backlash, a spring table
+        cols.update(verify_drivetrain.columns(vs.drivetrain, a["k_t"], combo))
     return cols
 
 
@@ -274,6 +279,9 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
         chunk = -(-n // -(-n // chunk))
     limits = Limits(saturation=True, spring_travel_m=jnp.asarray(dtype(vs.spring_travel)),
                     motor_envelope=vs.motor_envelope)
+    backlash = verify_drivetrain.has_backlash(vs, cols)
+    train = {k: cols[k] for k in (verify_drivetrain.BACKLASH_COLUMN,
+                                  *verify_drivetrain.TABLE_COLUMNS) if k in cols}
     out: dict[str, dict] = {}
     trajs: dict[str, list] = {}
     radius = []
@@ -283,15 +291,17 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
         sl = _pad(np.arange(start, start + m), chunk)
         p = jax.tree_util.tree_map(lambda x, sl=sl: x[sl], plant)  # numpy: no device ops
         g = jax.tree_util.tree_map(lambda x, sl=sl: x[sl], gains)
-        batches.append((m, p, g, keys[sl]))
+        dt = verify_drivetrain.drivetrain_of({k: np.asarray(v)[sl] for k, v in train.items()},
+                                             backlash, dtype)
+        batches.append((m, p, g, keys[sl], dt))
         if with_radius:
             radius.append(np.asarray(_radius(p, g, controller))[:m])
     for name in (vs.scenarios if scenarios is None else scenarios):
         parts = []
-        for m, p, g, k in batches:
+        for m, p, g, k, dt in batches:
             met, traj = _rollouts(p, g, k, vs.seed, _scenario(vs, name), controller,
                                   _friction(vs, name), sensor, limits,
-                                  keep_trajectory=keep_trajectory)
+                                  keep_trajectory=keep_trajectory, drivetrain=dt)
             met = jax.device_get(met)
             parts.append({f: np.asarray(getattr(met, f))[:m] for f in
                           met.__dataclass_fields__})

@@ -72,6 +72,9 @@ class VerifySettings:
     """sea_opt.rollout.Limits.motor_envelope of every rollout."""
     load: object = None
     """sea_opt.coupled.LoadRange of [load] (coupled_stability), or None."""
+    drivetrain: object = None
+    """sea_opt.verify_drivetrain.DrivetrainSettings (backlash, a spring table), or None: the
+    linear spring k_s."""
 
     @property
     def constraint_names(self) -> tuple[str, ...]:
@@ -106,7 +109,8 @@ class VerifySettings:
                            "step_settling_time_max_s": self.step_settling_time_max_s,
                            "sine_amplitude_error_max": self.sine_amplitude_error_max,
                            "static_error_max": self.static_error_max,
-                           "impedance_max": self.impedance_max}}
+                           "impedance_max": self.impedance_max},
+                **({"drivetrain": self.drivetrain.describe()} if self.drivetrain else {})}
 
 
 def settings(c: dict, path, rotary: bool, req: model.Requirements, lim) -> VerifySettings | None:

@@ -20,7 +20,7 @@ from ..objectives import OBJECTIVES
 from ..results import config_hash, json_safe, versions
 from ..rows import design_rows, write_rows_csv
 from ..sweep import METRIC_NAMES, SweepResult, design_space_hash, rss
-from . import figures, merge, task_outputs
+from . import figures, merge, spring_rollout, task_outputs
 from .chosen import ChosenDesigns
 from .intervals import IntervalTable, interval_summary, intervals_csv
 from .setup import Setup
@@ -73,6 +73,9 @@ def write_results(out_dir: Path, s: Setup, o: Outcome, times: StageTimes, quiet:
         task_block = task_results = None
         if s.space.task is not None:  # the [task] outputs (sea_opt.study.task_outputs)
             task_results, task_block = task_outputs.write(tmp, s, o.chosen)
+            rolled = spring_rollout.write(tmp, s, o.chosen, task_results.spring)
+            if rolled is not None:  # the designed springs in the time domain
+                task_block["nonlinear_spring_rollout"] = rolled
         plots = []
         if s.config["outputs"]["plots"]:
             plots = figures.draw(tmp, s, o, task_results, quiet)

@@ -74,6 +74,19 @@ def rotary_pairs(c: dict, path: Path, motors: dict, chosen: list[str]
     return combos, task_fields, doubtful
 
 
+def catalog_backlash_arcmin(c: dict, path: Path) -> dict[str, float | None]:
+    """Gearbox name → its catalog backlash [arcmin] (None where not printed), over the shipped
+    catalog and transmission.gearboxes_csv (rotary studies; linear ones have ballscrews
+    only, whose catalog has no backlash column: empty)."""
+    if c["study"]["actuator"] != "rotary":
+        return {}
+    t = c["transmission"]
+    boxes = catalog.load_gearboxes()
+    if t["gearboxes_csv"]:
+        boxes.update(catalog.load_gearboxes(_paths(path, t["gearboxes_csv"])))
+    return {name: gb.ratings.get("backlash_arcmin") for name, gb in boxes.items()}
+
+
 def linear_pairs(c: dict, path: Path, motors: dict, chosen: list[str]
                  ) -> tuple[list[space.Combo], list, dict[str, str]]:
     """(pairs, [task] drive fields (none: [task] is rotary), doubtful ballscrew notes) of a

@@ -4,6 +4,7 @@ candidate is evaluated here. `Setup` is what every later stage reads."""
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass
@@ -11,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import constraints, jobsize, kernel, model, space, task_config
+from .. import constraints, jobsize, kernel, model, space, task_config, verify_drivetrain
 from .. import verify as verify_stage
 from .._types import TWO_PI
 from ..errors import ConfigError, UserError
@@ -90,6 +91,12 @@ def setup(config: dict, path: Path) -> Setup:
     controller = _controller(c, path)
     resolution = sensor_resolution(c, rotary, resolution)
     vs = verify_stage.settings(c, path, rotary, req, lim)
+    if vs is not None:  # backlash and a spring table of the rollouts (per pair)
+        dt = verify_drivetrain.resolve(c["verify"], path, rotary,
+                                       [x.transmission for x in combos],
+                                       parts.catalog_backlash_arcmin(c, path),
+                                       [x.lead_mm for x in combos])
+        vs = dataclasses.replace(vs, drivetrain=dt)
     _check_stage_sizes(c, path, controller, vs)
     doubtful.update({n: motors[n].doubtful for n in chosen if motors[n].doubtful})
     return Setup(config=c, path=path, space=ds, req=req, lim=lim, sensor_resolution=resolution,

@@ -119,7 +119,28 @@ def verify_keys(rotary: bool) -> dict[str, Key]:
                                              "(default 10 x stiction per second)"),
         "stiction_horizon_s": Key(NUM, 0.5, positive, "a positive number",
                                   "stiction ramp length [s]; the last 80 % is measured"),
+        "backlash": Key((str,), "none", lambda v: v in BACKLASH_SOURCES,
+                        "'none' or 'catalog'",
+                        "transmission backlash in the rollouts: none, or each gearbox's "
+                        "catalog backlash_arcmin (a deadband at the spring)"),
+        backlash_key(rotary): Key(NUM, None, optional(non_negative), "a non-negative number",
+                                  "one backlash for every design, in place of "
+                                  "verify.backlash (rotary: arcmin at the gearbox output; "
+                                  "linear: mm of axial play at the spring)"),
+        "spring_table": Key((str,), None, optional(lambda v: bool(v)), "a CSV file name",
+                            "a nonlinear spring for the rollouts (deflection_rad,torque_N_m "
+                            "or deflection_m,force_N; relative to the study file), in series "
+                            "with the transmission's stiffness, in place of k_s"),
     }
+
+
+BACKLASH_SOURCES = ("none", "catalog")
+"""Where verify.backlash takes the rollouts' deadband from."""
+
+
+def backlash_key(rotary: bool) -> str:
+    """The [verify] key of one backlash figure for every design (unit in the name)."""
+    return "backlash_arcmin" if rotary else "backlash_mm"
 
 
 SENSOR_KINDS = ("deflection", "load_cell")

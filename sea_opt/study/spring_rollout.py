@@ -35,8 +35,12 @@ SPRINGS = ("nonlinear", "linear")
 
 
 def _table(design) -> SpringTable:
-    return SpringTable(np.asarray(design.deflection_knots, float),
-                       np.asarray(design.torque_knots, float))
+    """The design's table; the knot at zero torque at exactly zero deflection (the problem's
+    constraint, which the solver meets to its tolerance only)."""
+    d = np.array(design.deflection_knots, dtype=float)
+    tq = np.asarray(design.torque_knots, dtype=float)
+    d[tq == 0.0] = 0.0
+    return SpringTable(d, tq)
 
 
 def rollout(s, chosen, spring: dict | None) -> dict | None:
@@ -102,7 +106,8 @@ def write(out: Path, s, chosen, spring: dict | None) -> dict | None:
     rename = _header(s.rotary)
     header = [rename.get(k, k) for k in rows[0]]
     cells = [[v if isinstance(v, str) else str(v).lower() if isinstance(v, bool)
-              else format_float(v) for v in row.values()] for row in rows]
+              else format_float(v) if np.isfinite(v) else repr(float(v))
+              for v in row.values()] for row in rows]
     (out / "nonlinear_spring_rollout.csv").write_text(
         csv_text([list(col) for col in zip(*([header] + cells), strict=True)]),
         encoding="utf-8")

@@ -9,7 +9,7 @@ import threading
 
 import numpy as np
 
-from . import confirm
+from . import confirm, verify_drivetrain
 from .verify import plant_columns, rollout_columns
 from .verify_settings import VerifySettings
 
@@ -43,6 +43,10 @@ def prepare_trajectory_programs(vs: VerifySettings) -> None:
     one = np.ones(n)
     cols = {"m_m": one, "b_m": one, "k_s": 1e3 * one, "F_sat": 1e3 * one, "V_sat": one,
             "K_p": one, "K_d": 0.01 * one}
+    if vs.drivetrain is not None:  # the same program as the designs': their drive train
+        pairs = np.asarray(vs.drivetrain.backlash_by_combo).size
+        cols.update(verify_drivetrain.columns(vs.drivetrain, np.full(pairs, np.inf),
+                                              np.zeros(n, np.int64)))
 
     def work():
         try:

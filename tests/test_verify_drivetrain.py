@@ -125,10 +125,62 @@ def test_zero_backlash_and_linear_table_reproduce_the_linear_spring(tmp_path):
         np.testing.assert_allclose(c[f], a[f], rtol=1e-9)
 
 
-def test_catalog_backlash_of_a_ballscrew_is_an_error(tmp_path, capsys):
+def test_bad_backlash_and_table_keys_name_the_file_and_key(tmp_path, capsys):
     err = run_bad(tmp_path, capsys, BASE + "[verify]\nbacklash = \"catalog\"\n")
     assert "verify.backlash" in err and "backlash_mm" in err
     err = run_bad(tmp_path, capsys, BASE + "[verify]\nbacklash = \"catalog\"\nbacklash_mm = 1\n")
     assert "give one" in err
     err = run_bad(tmp_path, capsys, BASE + "[verify]\nbacklash_arcmin = 1\n")
     assert "verify.backlash_arcmin" in err
+    err = run_bad(tmp_path, capsys, BASE + "[verify]\nspring_table = \"none.csv\"\n")
+    assert "none.csv" in err
+    (tmp_path / "bad.csv").write_text("deflection_m,force_N\n-0.01,-5\n0.01,-6\n")
+    err = run_bad(tmp_path, capsys, BASE + "[verify]\nspring_table = \"bad.csv\"\n")
+    assert "bad.csv" in err and "force_N" in err and "row 3" in err
+
+
+ROTARY = """
+[study]
+name = "gearhead"
+actuator = "rotary"
+[parts]
+motors = ["maxon-ec-i-40-100w-48v"]
+[transmission]
+gearboxes = {boxes}
+efficiency_assumed = 0.75
+[spring]
+k_s_min_N_m_per_rad = 50
+k_s_max_N_m_per_rad = 2e3
+k_s_count = 2
+[gains]
+omega_c_hz = [5]
+zeta_c = [0.7]
+[requirements]
+torque_required_N_m = 5
+operational_bandwidth_hz = 2
+[objectives]
+names = ["actuator_mass", "large_force_bandwidth"]
+[outputs]
+plots = false
+[verify]
+backlash = "catalog"
+"""
+
+
+def test_catalog_backlash_is_each_gearboxs_column_at_its_output(tmp_path, capsys):
+    from sea_opt import catalog
+    from sea_opt.rollout import backlash_at_output
+
+    boxes = ["maxon-gp42c-203115", "maxon-gp42c-203122"]
+    s = setup_of(tmp_path, ROTARY.format(boxes=boxes))
+    rows = catalog.load_gearboxes()
+    want = [backlash_at_output(rows[b].ratings["backlash_arcmin"]) for b in boxes]
+    assert want[0] != want[1]  # 48 and 60 arcmin in the catalog
+    np.testing.assert_array_equal(s.verify.drivetrain.backlash_by_combo, want)
+    ic = s.space.unravel(np.arange(s.space.size))[0]
+    cols = verify.plant_columns(s, ic, s.space.k_s[np.zeros_like(ic)], s.space.g1[:1].repeat(
+        ic.size), s.space.g2[:1].repeat(ic.size))
+    np.testing.assert_array_equal(cols["backlash_SI"], np.asarray(want)[ic])
+    # A Harmonic Drive unit prints no backlash: the key names it and the way out.
+    err = run_bad(tmp_path, capsys, ROTARY.format(boxes=["harmonic-csg-25-80-2uh"]))
+    assert "harmonic-csg-25-80-2uh" in err and "verify.backlash_arcmin" in err

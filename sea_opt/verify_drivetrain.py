@@ -43,6 +43,8 @@ class DrivetrainSettings:
     backlash_by_combo: np.ndarray
     table: SpringTable | None
     backlash_source: str
+    label: str = ""
+    """The drive train in a few words, for figure titles ("backlash 1 arcmin, spring table")."""
 
     @property
     def has_backlash(self) -> bool:
@@ -78,16 +80,20 @@ def resolve(v: dict, path: Path, rotary: bool, transmissions: list[str],
         one = backlash_at_output(figure) if rotary else figure * 1e-3
         backlash = np.full(len(transmissions), float(one))
         source = f"{key} = {figure:g}"
+        words = [f"backlash {figure:g} {'arcmin' if rotary else 'mm'}"] if figure > 0 else []
     elif source == "catalog":
         backlash = np.array([_catalog(path, name, catalog_arcmin, lead, rotary)
                              for name, lead in zip(transmissions, lead_mm, strict=True)])
+        words = ["catalog backlash"]
     else:
         backlash = np.zeros(len(transmissions))
+        words = []
     table = None
     if v["spring_table"] is not None:
         file = Path(path).parent / v["spring_table"]
         table = read_spring_table_csv(file, rotary=rotary)
-    settings = DrivetrainSettings(backlash, table, source)
+        words.append("spring table")
+    settings = DrivetrainSettings(backlash, table, source, ", ".join(words))
     return settings if settings.active else None
 
 

@@ -481,6 +481,8 @@ def draw_verify(out: Path, s, vr, cf_front: np.ndarray, labels, chosen_index: np
     head = (f"{ctl.sample_rate_hz:g} Hz, delay {ctl.delay_samples}, stiction "
             f"{float(vs.friction.stiction_N):g}, quantization {vs.sensor.quantization_N:g}, "
             f"noise {vs.sensor.noise_std_N:g}")
+    if getattr(vs.drivetrain, "label", ""):  # backlash, a spring table
+        head += f", {vs.drivetrain.label}"
     if len(labels) and traj:
         if checks is None:
             pos = vr.lookup(chosen_index)

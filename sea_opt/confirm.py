@@ -217,7 +217,9 @@ class Confirmation:
         Gs = self.G_screen
         fin = np.isfinite(Gs) & np.isfinite(G) & done_m
         inside = fin & (Gs <= 0)
-        err = np.where(inside, np.abs(Gs - G), 0.0).max(axis=0) if n else np.zeros(G.shape[1])
+        gap = np.zeros(G.shape)
+        gap[inside] = np.abs(Gs[inside] - G[inside])  # finite on both sides only
+        err = gap.max(axis=0) if n else np.zeros(G.shape[1])
         past = fin & (Gs > vs.screen_band) & (G <= 0)
         exact = np.array([c in EXACT_MARGINS for c in vs.constraint_names])
         holds_by_margin = exact | ((err < vs.screen_band) & ~past.any(axis=0))

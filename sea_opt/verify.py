@@ -349,6 +349,15 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
 _ROLLOUT_FIELDS = tuple(RolloutMetrics.__dataclass_fields__)
 
 
+def _unscreened(n: int) -> dict[str, np.ndarray]:
+    """Rollout columns of n designs not screened: NaN metrics (they need confirmation), no
+    status bit, no spring-limit hit."""
+    out = {f: np.full(n, np.nan) for f in _ROLLOUT_FIELDS}
+    out["status"] = np.zeros(n, dtype=np.int32)
+    out["spring_limit_hit"] = np.zeros(n, dtype=bool)
+    return out
+
+
 def _pad(sl: np.ndarray, size: int) -> np.ndarray:
     if sl.size == size:
         return sl
@@ -519,11 +528,14 @@ def sampled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> np.ndarra
 
 
 def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
-                       front_rows=None, progress=None, after_screen=None) -> dict:
+                       front_rows=None, progress=None, after_screen=None,
+                       screen: bool = True) -> dict:
     """Screen designs (float32, vs.controller.substeps), confirm the scenarios near or past a
     limit or ordering the front (sea_opt.confirm), then every scenario of
     `front_rows(G, metrics, passed)` (rows the merged result gives) until those hold
     confirmed scenarios only. after_screen: called once the screen is done (or None).
+    screen=False: no screen (every value NaN, so every scenario of every design is
+    confirmed), for a few designs that are all confirmed anyway.
 
     Returns sea_opt.confirm.Confirmation.state() plus "radius" and "timings"."""
     import time
@@ -533,7 +545,10 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
     ahead = Background(lambda: compile_ahead(vs) if keys.size else None,
                        "sea-opt-compile-ahead")
     cols = with_coupled_radius(vs, cols)
-    roll, _, _ = rollout_columns(vs, cols, keys, progress=progress, with_radius=False)
+    if screen:
+        roll, _, _ = rollout_columns(vs, cols, keys, progress=progress, with_radius=False)
+    else:
+        roll = {name: _unscreened(keys.size) for name in vs.scenarios}
     radius = sampled_radius(vs, cols)
     t1 = time.perf_counter()
     if after_screen is not None:

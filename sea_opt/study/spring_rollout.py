@@ -72,7 +72,7 @@ def rollout(s, chosen, spring: dict | None) -> dict | None:
                                 for t in tables]))
     keys = np.arange(len(tables), dtype=np.uint32)
     every = np.arange(len(tables))
-    st = verify_stage.screen_and_confirm(vs, cols, keys,
+    st = verify_stage.screen_and_confirm(vs, cols, keys, screen=False,  # all confirmed
                                          front_rows=lambda G, met, passed: every)
     G = st["G"]
     rows = []

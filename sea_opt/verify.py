@@ -256,6 +256,11 @@ def run_rollouts(s, vs: VerifySettings, index: np.ndarray, keep_trajectory: bool
     return roll, radius, cols, trajs
 
 
+SCREEN_BATCH = 1024
+"""Designs per rollout batch where the caller names no batch (the screen): at most
+verify.chunk_size."""
+
+
 def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
                     keep_trajectory: bool = False, progress=None, *,
                     controller: Controller | None = None, dtype=np.float32,
@@ -280,11 +285,9 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
                                                               "V_sat")})
     gains = model.Gains(K_p=np.asarray(cols["K_p"], dtype), K_d=np.asarray(cols["K_d"], dtype))
     n = keys.size
-    chunk = n if keep_trajectory else min(vs.chunk_size, max(n, 1))
-    if batch is not None:
-        chunk = int(batch)
-    elif n > chunk:  # equal batches: no batch padded far beyond what it holds
-        chunk = -(-n // -(-n // chunk))
+    # Fixed batch shapes (padded), so one compiled program per scenario serves any number of
+    # designs, in this study and the next (the persistent compilation cache).
+    chunk = int(batch) if batch is not None else min(vs.chunk_size, SCREEN_BATCH)
     limits = Limits(saturation=True, spring_travel_m=jnp.asarray(dtype(vs.spring_travel)),
                     motor_envelope=vs.motor_envelope)
     backlash = verify_drivetrain.has_backlash(vs, cols)
@@ -327,7 +330,8 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
         return name, m, part, traj if keep_trajectory else None
 
     done: dict[str, list] = {name: [] for name in names}
-    for name, m, part, traj in ordered_map(job, [(nm, b) for nm in names for b in batches]):
+    # batch-major order: the threads start on different scenarios' programs
+    for name, m, part, traj in ordered_map(job, [(nm, b) for b in batches for nm in names]):
         done[name].append(part)
         if progress is not None:
             progress.update(m)

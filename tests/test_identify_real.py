@@ -44,3 +44,38 @@ def test_real_logs_fit_and_validate():
     assert all(g.fit_percent >= 90.0 for g in validation), [g.fit_percent for g in validation]
     # the real residuals are not white (quantization, unmodelled stick-slip): reported so
     assert result.residuals["whiteness"]["verdict"] == "not white"
+
+
+def test_stopping_rule_moves_no_estimate_by_more_than_a_small_fraction_of_its_stderr(
+        monkeypatch):
+    """LM stops a group once a step moves every coordinate by < 1 % of its standard error
+    (lm.STEP_TOLERANCE) while lowering its SSR by < 0.1 noise variance; on these rough
+    real-log SSR surfaces it saves the slow crawl at the end. Against the old rule alone
+    (STEP_TOLERANCE 0: stop when Δχ² < 1e-4) every estimate of the joint fit must agree
+    within 0.1 of its standard error (what is left after such a step is a few steps of the
+    same size, a few hundredths of a stderr; 0.1 leaves a margin of three), with fewer
+    Jacobian evaluations."""
+    from sea_opt.identify import lm
+
+    logs = logs_for("3", "4", "5")
+    settings = FitSettings(k_s=2155.4, units="rotary", per_log_fits=False)
+    calls = []
+    evaluate = lm.Evaluator.normal_equations
+
+    def counted(self, layout, q):
+        calls[-1] += 1
+        return evaluate(self, layout, q)
+
+    monkeypatch.setattr(lm.Evaluator, "normal_equations", counted)
+    results = []
+    for tolerance in (0.0, lm.STEP_TOLERANCE):
+        monkeypatch.setattr(lm, "STEP_TOLERANCE", tolerance)
+        calls.append(0)
+        results.append(fit(logs, (), settings))
+    old, new = results
+    assert calls[1] < calls[0], calls
+    for name, p in old.parameters.items():
+        if p.identifiable:
+            q = new.parameters[name]
+            assert abs(q.value - p.value) < 0.1 * p.stderr, (name, p.value, q.value, p.stderr)
+            assert q.stderr == pytest.approx(p.stderr, rel=0.05), name

@@ -229,16 +229,30 @@ class Evaluator:
         return jtj, jtr, ssr
 
 
+STEP_TOLERANCE = 0.01
+CHI2_TOLERANCE = 0.1
+"""An LM group has converged when its accepted step moves every one of its coordinates by less
+than STEP_TOLERANCE of that coordinate's standard error (s² (JᵀJ)⁻¹ at the step's start) while
+lowering its SSR by less than CHI2_TOLERANCE noise variances (Δχ²): what is left moves the
+estimate by a small fraction of its uncertainty. (A tiny step that still buys a large decrease
+is a crawl along a steep, rough valley, not the optimum: the Δχ² condition keeps it going.)"""
+
+
 def levenberg_marquardt(q0: np.ndarray, layout: Layout, evaluator: Evaluator, max_iter: int,
                         progress: Callable[[str], None] | None = None, label: str = "",
-                        decide_at: float | None = None, stop_below: bool = True) -> LMResult:
+                        decide_at: float | None = None, stop_below: bool = True,
+                        step_tolerance: float | None = None) -> LMResult:
     """Minimize the summed squared simulation error; Levenberg-Marquardt with Marquardt's
     diagonal scaling and projection onto the bounds, one damping per independent group.
 
+    A group stops when its step moves every coordinate by less than step_tolerance (default
+    STEP_TOLERANCE; 0: never) of its standard error while its SSR falls by less than
+    CHI2_TOLERANCE noise variances, or its SSR falls by less than 1e-4 of the noise variance.
     decide_at: a fit that only has to say on which side of this SSR its minimum lies (a
     likelihood-ratio test) stops early: when its SSR falls below it (if stop_below), or when,
     after 3 iterations, even 10x the Gauss-Newton prediction of the decrease still left can
     not bring it below (the data reject this model clearly)."""
+    tol = STEP_TOLERANCE if step_tolerance is None else step_tolerance
     log_group = layout.log_group()
     groups = np.unique(layout.group)
     members = {g: np.flatnonzero(layout.group == g) for g in groups}
@@ -251,27 +265,23 @@ def levenberg_marquardt(q0: np.ndarray, layout: Layout, evaluator: Evaluator, ma
     it = 0
     while active and it < max_iter:
         it += 1
+        se = {g: _stderr(jtj, members[g], float(np.sum(ssr_log[logs_of[g]])), samples[g])
+              for g in active}
         q_try = q.copy()
         pending = set(active)
         accepted: dict = {}
         for _ in range(30):
             for g in pending:
-                k = members[g]
-                a = jtj[np.ix_(k, k)]
-                diag = np.maximum(np.diag(a), 1e-12 * max(float(np.max(np.diag(a))), 1e-300))
-                try:
-                    step = np.linalg.solve(a + lam[g] * np.diag(diag), -jtr[k])
-                except np.linalg.LinAlgError:
-                    step = np.zeros(k.size)
-                q_try[k] = q[k] + step
+                q_try[members[g]] = q[members[g]] + _step(jtj, jtr, members[g], lam[g])
             q_try = np.where(np.isin(np.arange(layout.n_q), np.concatenate(
                 [members[g] for g in pending])), layout.project(q_try), q_try)
             ssr_new = evaluator.ssr_per_log(layout.columns(q_try))
             for g in list(pending):
                 old, new = float(np.sum(ssr_log[logs_of[g]])), float(np.sum(ssr_new[logs_of[g]]))
                 if np.isfinite(new) and new < old:
-                    accepted[g] = ((old - new) / max(old, 1e-300),
-                                   float(np.max(np.abs(q_try[members[g]] - q[members[g]]))))
+                    moved = np.abs(q_try[members[g]] - q[members[g]])
+                    accepted[g] = ((old - new) / max(old, 1e-300), float(np.max(moved)),
+                                   float(np.max(moved / se[g])))
                     pending.discard(g)
                 else:
                     lam[g] *= 4
@@ -279,11 +289,12 @@ def levenberg_marquardt(q0: np.ndarray, layout: Layout, evaluator: Evaluator, ma
             if not pending:
                 break
         active -= pending  # no descent direction left at machine precision
-        for g, (rel, moved) in accepted.items():
+        for g, (rel, moved, moved_se) in accepted.items():
             lam[g] = max(lam[g] / 3, 1e-12)
-            # converged when the decrease is below 1e-4 of the noise variance (Δχ² < 1e-4):
-            # what is left to gain moves the parameters by a tiny fraction of a stderr
-            if rel * samples[g] < 1e-4 or moved < 1e-9:
+            # converged when the step moves the estimate by a small fraction of its stderr,
+            # or the decrease is below 1e-4 of the noise variance (Δχ² < 1e-4)
+            if (moved_se < tol and rel * samples[g] < CHI2_TOLERANCE) \
+                    or rel * samples[g] < 1e-4 or moved < 1e-9:
                 active.discard(g)
         if not accepted:
             break
@@ -296,6 +307,29 @@ def levenberg_marquardt(q0: np.ndarray, layout: Layout, evaluator: Evaluator, ma
             break
     return LMResult(q=q, ssr=float(np.sum(ssr_log)), ssr_per_log=ssr_log, iterations=it,
                     converged=not active, jtj=jtj)
+
+
+def _step(jtj: np.ndarray, jtr: np.ndarray, k: np.ndarray, lam: float) -> np.ndarray:
+    """The damped Gauss-Newton step of the coordinates k (Marquardt's diagonal scaling)."""
+    a = jtj[np.ix_(k, k)]
+    diag = np.maximum(np.diag(a), 1e-12 * max(float(np.max(np.diag(a))), 1e-300))
+    try:
+        return np.linalg.solve(a + lam * np.diag(diag), -jtr[k])
+    except np.linalg.LinAlgError:
+        return np.zeros(k.size)
+
+
+def _stderr(jtj: np.ndarray, k: np.ndarray, ssr: float, samples: float) -> np.ndarray:
+    """Standard error of each coordinate k in q: s² (JᵀJ)⁻¹ with s² = SSR/(samples - |k|);
+    inf along directions JᵀJ does not inform."""
+    a = jtj[np.ix_(k, k)]
+    s2 = ssr / max(samples - k.size, 1.0)
+    d = np.sqrt(np.maximum(np.diag(a), 1e-300))
+    w, v = np.linalg.eigh(a / np.outer(d, d))
+    tiny = w < 1e-12 * max(float(w[-1]), 1e-300)
+    var = np.sum(v[:, ~tiny] ** 2 / w[~tiny], axis=1) * s2 / d**2
+    var[np.sum(v[:, tiny] ** 2, axis=1) > 0.01] = np.inf
+    return np.sqrt(np.maximum(var, 1e-300))
 
 
 def _decided(jtj: np.ndarray, jtr: np.ndarray, ssr: float, decide_at: float, it: int,

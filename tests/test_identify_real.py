@@ -46,19 +46,19 @@ def test_real_logs_fit_and_validate():
     assert result.residuals["whiteness"]["verdict"] == "not white"
 
 
-def test_stopping_rule_moves_no_estimate_by_more_than_a_small_fraction_of_its_stderr(
-        monkeypatch):
-    """LM stops a group once a step moves every coordinate by < 1 % of its standard error
-    (lm.STEP_TOLERANCE) while lowering its SSR by < 0.1 noise variance; on these rough
-    real-log SSR surfaces it saves the slow crawl at the end. Against the old rule alone
-    (STEP_TOLERANCE 0: stop when Δχ² < 1e-4) every estimate of the joint fit must agree
+def test_per_log_fits_stop_within_a_small_fraction_of_a_stderr(monkeypatch):
+    """The per-log fits stop a log once a step moves each of its estimates by < 1 % of its
+    standard error (lm.STEP_TOLERANCE) while lowering its SSR by < 0.1 noise variance; on
+    these rough real-log SSR surfaces that saves the slow crawl at the end. Against the old
+    rule alone (STEP_TOLERANCE 0: stop when Δχ² < 1e-4) every per-log estimate must agree
     within 0.1 of its standard error (what is left after such a step is a few steps of the
-    same size, a few hundredths of a stderr; 0.1 leaves a margin of three), with fewer
-    Jacobian evaluations."""
+    same size, a few hundredths of a stderr; 0.1 leaves a margin of three) with fewer
+    Jacobian evaluations, and the joint fit, which the saturation tests start from, must not
+    change at all (it keeps the old rule)."""
     from sea_opt.identify import lm
 
     logs = logs_for("3", "4", "5")
-    settings = FitSettings(k_s=2155.4, units="rotary", per_log_fits=False)
+    settings = FitSettings(k_s=2155.4, units="rotary")
     calls = []
     evaluate = lm.Evaluator.normal_equations
 
@@ -74,8 +74,15 @@ def test_stopping_rule_moves_no_estimate_by_more_than_a_small_fraction_of_its_st
         results.append(fit(logs, (), settings))
     old, new = results
     assert calls[1] < calls[0], calls
-    for name, p in old.parameters.items():
-        if p.identifiable:
-            q = new.parameters[name]
-            assert abs(q.value - p.value) < 0.1 * p.stderr, (name, p.value, q.value, p.stderr)
-            assert q.stderr == pytest.approx(p.stderr, rel=0.05), name
+    assert old.diagnostics["lm_iterations"] == new.diagnostics["lm_iterations"]
+    for name in ("m_m", "b_m", "F_c", "command_gain"):
+        assert old.parameters[name].value == new.parameters[name].value, name
+    for a, b in zip(old.consistency["per_log_fits"], new.consistency["per_log_fits"],
+                    strict=True):
+        for name, e in a.items():
+            if name != "file" and e["stderr"] > 0:
+                assert abs(b[name]["value"] - e["value"]) < 0.1 * e["stderr"], (a["file"], name)
+                # the stderr comes from JᵀJ at the stopping point, which on a rough surface
+                # moves by tens of percent within a small fraction of a stderr (here up to
+                # 33 % on these logs): held to a factor of 1.5
+                assert 1 / 1.5 < b[name]["stderr"] / e["stderr"] < 1.5, (a["file"], name)

@@ -148,9 +148,12 @@ class _Fitter:
             stop_below: bool = True) -> tuple[Layout, LMResult]:
         lower, upper = self.bounds()
         layout = build_layout(values, modes, self.scale(values[0]), lower, upper, independent)
+        # the per-log fits stop once a step moves no estimate by 1 % of its stderr; the joint
+        # fit and the saturation tests run to Δχ² < 1e-4: the likelihood ratios and the
+        # saturation probe start from the joint optimum and must not depend on the stopping
         lm = levenberg_marquardt(np.zeros(layout.n_q), layout, self.evaluator,
                                  self.settings.max_iter, self.say, label, decide_at,
-                                 stop_below)
+                                 stop_below, step_tolerance=None if independent else 0.0)
         return layout, lm
 
     def ssr_at(self, ssr_best: float, lr: float) -> float:

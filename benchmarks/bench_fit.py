@@ -8,6 +8,10 @@ small Levenberg-Marquardt) from the simulation itself. The logs come from the in
 scipy generator (sea_opt.logs.synthetic_trajectory) with noise, quantization, Coulomb
 friction, delay, gain, offsets and irregular sampling; half the steps saturate.
 
+It also times `sea-opt fit` of the ten real rotary logs of 0.5-5 N m (../shared/data/
+sea-step-logs beside the repository, when there) from the command line, cold and warm, with
+the CPU time of each run.
+
 With --coverage N it also counts how often the 95% intervals cover the truth over N seeded
 repetitions of this large experiment: expect under-coverage here, because the one model
 difference left (smoothed vs sticking Coulomb friction, a bias of ~0.1-0.7%) exceeds the
@@ -19,6 +23,7 @@ Run:  flock /tmp/sea-opt-bench.lock python benchmarks/bench_fit.py [--coverage N
 from __future__ import annotations
 
 import argparse
+import os
 import time
 
 import jax
@@ -79,7 +84,6 @@ def cli_times(logs) -> tuple[float, float]:
     process (default settings: per-log delays and fits): cold (an empty compilation cache,
     SEA_OPT_CACHE_DIR pointed at a new folder) and warm (the same command again, the cache
     now filled) [s]."""
-    import os
     import subprocess
     import sys
     import tempfile
@@ -99,9 +103,47 @@ def cli_times(logs) -> tuple[float, float]:
             t = time.perf_counter()
             subprocess.run([sys.executable, "-m", "sea_opt.cli", "fit", *paths,
                             "--k-s-N-per-m", str(TRUTH.k_s), "--out",
-                            os.path.join(tmp, "fit.json"), "--quiet"], check=True, env=env)
+                            os.path.join(tmp, "fit.json"), "--quiet"], check=True, env=env,
+                           stderr=subprocess.DEVNULL)
             times.append(time.perf_counter() - t)
         return times[0], times[1]
+
+
+REAL_LOGS = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared",
+                         "data", "sea-step-logs")
+REAL_AMPLITUDES = ("0.5", "1", "1.5", "2", "2.5", "3", "3.5", "4", "4.5", "5")
+
+
+def real_cli_times(folder: str) -> tuple[float, float, float, float] | None:
+    """`sea-opt fit` of the ten real rotary logs of 0.5-5 N m (first repeats, ~2,700 samples
+    each), default settings, each run in a fresh process: (wall cold, wall warm, CPU cold, CPU
+    warm) [s], cold with an empty compilation cache; None when the logs are not there."""
+    import glob
+    import resource
+    import subprocess
+    import sys
+    import tempfile
+
+    paths = [sorted(glob.glob(os.path.join(folder, f"sr_sea-{a}-1-*.csv")))
+             for a in REAL_AMPLITUDES]
+    if not all(paths):
+        return None
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {**os.environ, "SEA_OPT_CACHE_DIR": os.path.join(tmp, "xla")}
+        out = []
+        for _ in range(2):
+            before = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "sea_opt.cli", "fit", *(p[0] for p in paths),
+                            "--units", "rotary", "--k-s-N-m-per-rad", "2155.4",
+                            "--column", "t=time", "--column", "F_m_cmd=torque_in",
+                            "--column", "F_l=torque_sea", "--out",
+                            os.path.join(tmp, "fit.json"), "--quiet"], check=True, env=env,
+                           stderr=subprocess.DEVNULL)
+            after = resource.getrusage(resource.RUSAGE_CHILDREN)
+            out.append((time.perf_counter() - t, after.ru_utime + after.ru_stime
+                        - before.ru_utime - before.ru_stime))
+        return out[0][0], out[1][0], out[0][1], out[1][1]
 
 
 def main() -> None:
@@ -116,6 +158,11 @@ def main() -> None:
     print(f"data: {len(logs)} logs, {sum(g.samples for g in logs)} samples "
           f"({min(g.samples for g in logs)}-{max(g.samples for g in logs)} per log), "
           f"generated in {time.perf_counter() - t0:.1f} s")
+    real = real_cli_times(REAL_LOGS)
+    if real is not None:
+        print(f"sea-opt fit of the ten real rotary logs (0.5-5 N m, fresh process, default "
+              f"settings): {real[0]:.2f} s cold (empty compilation cache), {real[1]:.2f} s "
+              f"warm, end to end; CPU time {real[2]:.2f} s / {real[3]:.2f} s")
     t_cli, t_cli_warm = cli_times(logs)
     print(f"sea-opt fit from the command line (fresh process, default: per-log delays and "
           f"per-log fits): {t_cli:.2f} s cold (empty compilation cache), {t_cli_warm:.2f} s "

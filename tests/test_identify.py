@@ -207,10 +207,11 @@ def test_fit_is_the_same_with_and_without_the_two_thread_split(trajectories, mon
     from sea_opt.identify import lm
 
     logs = make_logs(trajectories, seed=7)
-    reports = []
-    for free in (0.0, 2.0):
-        monkeypatch.setattr(lm, "free_cores", lambda free=free: free)
-        r = fit(logs[:3], logs[3:], FitSettings(k_s=TRUTH.k_s)).to_dict()
-        r.pop("elapsed_s", None)
-        reports.append(r)
-    assert reports[0] == reports[1]
+    for fitted in (logs[:3], logs[:2]):  # 2 + 2 (padded) parts; two logs are never split
+        reports = []
+        for free in (0.0, 2.0):
+            monkeypatch.setattr(lm, "free_cores", lambda free=free: free)
+            r = fit(fitted, logs[3:], FitSettings(k_s=TRUTH.k_s)).to_dict()
+            r.pop("elapsed_s", None)
+            reports.append(r)
+        assert reports[0] == reports[1]

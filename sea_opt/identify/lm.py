@@ -140,7 +140,14 @@ def chunk_rows(n_logs: int, parts: int | None = None) -> int:
     (default: CHUNKS where a second core is idle, else one)."""
     if parts is None:
         parts = CHUNKS if free_cores() >= 1.5 else 1
+    if n_logs < 2 * MIN_PART_LOGS:  # a one-log program is scalar code: other last bits
+        parts = 1
     return -(-n_logs // max(parts, 1))
+
+
+MIN_PART_LOGS = 2
+"""Fewest logs per part of a split: XLA compiles a one-log batch to scalar code whose last
+bits can differ from the vectorized code of two or more logs, so a split never makes one."""
 
 
 def split_batch(batch: LogArrays, rows: int) -> list[LogArrays]:

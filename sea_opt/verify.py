@@ -29,6 +29,7 @@ depend on which other designs are verified. Units: SI inside (N, m, s; rotary N 
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import partial
@@ -42,6 +43,7 @@ from ._types import TWO_PI
 from .coupled import sampled_passivity_batch, worst_radius
 from .hardware import Plant
 from .objectives import VERIFY_OBJECTIVES
+from .parallel import Background, ordered_map
 from .progress import Progress
 from .rollout import (
     CPU_COMPILER_OPTIONS,
@@ -254,15 +256,26 @@ def run_rollouts(s, vs: VerifySettings, index: np.ndarray, keep_trajectory: bool
     return roll, radius, cols, trajs
 
 
+SCREEN_BATCH = 1024
+"""Designs per rollout batch where the caller names no batch (the screen): at most
+verify.chunk_size."""
+
+
 def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
                     keep_trajectory: bool = False, progress=None, *,
                     controller: Controller | None = None, dtype=np.float32,
                     scenarios: tuple[str, ...] | None = None, sensor: Sensor | None = None,
-                    batch: int | None = None, with_radius: bool = True):
+                    batch: int | None = None, with_radius: bool = True,
+                    trajectory_program: bool = False, compile_only: bool = False):
     """The [verify] scenarios of designs given as `plant_columns` (rollouts in `dtype`, padded
     batches of vs.chunk_size, or of exactly `batch` designs each; design i's sensor noise
     seeded by fold_in(seed, keys[i])). `controller`, `scenarios` and `sensor` default to the
     settings' own; with_radius=False skips the spectral radius (returned empty).
+    trajectory_program: run the program that also records trajectories even when they are
+    not kept (the same metrics, bit for bit): the float64 confirmation and
+    sea_opt.verify_trajectories then share one compiled program per scenario.
+    compile_only: compile the first batch's program of every scenario and run nothing
+    (returns None): a later call of the same shapes then only runs.
     progress: a sea_opt.progress.Progress told of each batch (designs x scenarios), or None.
 
     Returns (dict scenario → metric name → array, spectral radius, trajectories)."""
@@ -272,11 +285,9 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
                                                               "V_sat")})
     gains = model.Gains(K_p=np.asarray(cols["K_p"], dtype), K_d=np.asarray(cols["K_d"], dtype))
     n = keys.size
-    chunk = n if keep_trajectory else min(vs.chunk_size, max(n, 1))
-    if batch is not None:
-        chunk = int(batch)
-    elif n > chunk:  # equal batches: no batch padded far beyond what it holds
-        chunk = -(-n // -(-n // chunk))
+    # Fixed batch shapes (padded), so one compiled program per scenario serves any number of
+    # designs, in this study and the next (the persistent compilation cache).
+    chunk = int(batch) if batch is not None else min(vs.chunk_size, SCREEN_BATCH)
     limits = Limits(saturation=True, spring_travel_m=jnp.asarray(dtype(vs.spring_travel)),
                     motor_envelope=vs.motor_envelope)
     backlash = verify_drivetrain.has_backlash(vs, cols)
@@ -296,20 +307,38 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
         batches.append((m, p, g, keys[sl], dt))
         if with_radius:
             radius.append(np.asarray(_radius(p, g, controller))[:m])
-    for name in (vs.scenarios if scenarios is None else scenarios):
-        parts = []
-        for m, p, g, k, dt in batches:
-            met, traj = _rollouts(p, g, k, vs.seed, _scenario(vs, name), controller,
-                                  _friction(vs, name), sensor, limits,
-                                  keep_trajectory=keep_trajectory, drivetrain=dt)
-            met = jax.device_get(met)
-            parts.append({f: np.asarray(getattr(met, f))[:m] for f in
-                          met.__dataclass_fields__})
-            if progress is not None:
-                progress.update(m)
-            if keep_trajectory:
-                trajs.setdefault(name, []).append(jax.tree_util.tree_map(
-                    lambda x, m=m: np.asarray(x)[:m], jax.device_get(traj)))
+    names = tuple(vs.scenarios if scenarios is None else scenarios)
+    if compile_only:
+        for name in names:
+            for _m, p, g, k, dt in batches[:1]:
+                _rollouts.lower(p, g, k, vs.seed, _scenario(vs, name), controller,
+                                _friction(vs, name), sensor, limits,
+                                keep_trajectory=keep_trajectory or trajectory_program,
+                                drivetrain=dt).compile()
+        return None
+
+    def job(item):  # one (scenario, batch): independent of every other, run on any thread
+        name, (m, p, g, k, dt) = item
+        met, traj = _rollouts(p, g, k, vs.seed, _scenario(vs, name), controller,
+                              _friction(vs, name), sensor, limits,
+                              keep_trajectory=keep_trajectory or trajectory_program,
+                              drivetrain=dt)
+        met = jax.device_get(met)
+        part = {f: np.asarray(getattr(met, f))[:m] for f in met.__dataclass_fields__}
+        if keep_trajectory:
+            traj = jax.tree_util.tree_map(lambda x: np.asarray(x)[:m], jax.device_get(traj))
+        return name, m, part, traj if keep_trajectory else None
+
+    done: dict[str, list] = {name: [] for name in names}
+    # batch-major order: the threads start on different scenarios' programs
+    for name, m, part, traj in ordered_map(job, [(nm, b) for b in batches for nm in names]):
+        done[name].append(part)
+        if progress is not None:
+            progress.update(m)
+        if keep_trajectory:
+            trajs.setdefault(name, []).append(traj)
+    for name in names:
+        parts = done[name]
         if parts:
             out[name] = {f: np.concatenate([q[f] for q in parts]) for f in parts[0]}
         else:  # no design to roll out (nothing feasible): empty columns, same names
@@ -322,6 +351,15 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
 
 
 _ROLLOUT_FIELDS = tuple(RolloutMetrics.__dataclass_fields__)
+
+
+def _unscreened(n: int) -> dict[str, np.ndarray]:
+    """Rollout columns of n designs not screened: NaN metrics (they need confirmation), no
+    status bit, no spring-limit hit."""
+    out = {f: np.full(n, np.nan) for f in _ROLLOUT_FIELDS}
+    out["status"] = np.zeros(n, dtype=np.int32)
+    out["spring_limit_hit"] = np.zeros(n, dtype=bool)
+    return out
 
 
 def _pad(sl: np.ndarray, size: int) -> np.ndarray:
@@ -426,32 +464,95 @@ def sampled_passivity_rows(vs: VerifySettings, cols: dict[str, np.ndarray],
     n = np.asarray(cols["K_p"]).size
     low, where_hz = np.full(n, np.nan), np.full(n, np.nan)
     rows = np.unique(np.asarray(rows, dtype=np.int64))
-    if rows.size:
-        lo, f = sampled_passivity_batch(*_linear_loop(cols, rows), vs.controller)
-        low[rows], where_hz[rows] = np.asarray(lo, float), np.asarray(f, float)
+    for start in range(0, rows.size, PASSIVITY_BATCH):
+        part = rows[start:start + PASSIVITY_BATCH]
+        lo, f = sampled_passivity_batch(*_linear_loop(cols, _pad(part, PASSIVITY_BATCH)),
+                                        vs.controller)
+        low[part] = np.asarray(lo, float)[:part.size]
+        where_hz[part] = np.asarray(f, float)[:part.size]
     return {"sampled_passivity_min": low, "sampled_passivity_frequency_hz": where_hz}
 
 
+PASSIVITY_BATCH = 32
+"""Designs per call of the sampled-passivity program (padded): one compiled shape whatever
+the number of written rows, so it can be compiled before they are known."""
+
+
+_COMPILED_AHEAD: set[int] = set()
+_AHEAD_LOCK = threading.Lock()
+
+
+def compile_ahead(vs: VerifySettings) -> None:
+    """Compile the programs of the confirmation (every scenario, float64, its batch shape;
+    sea_opt.verify_trajectories runs the same ones), the spectral radius and the sampled
+    passivity, on placeholder designs: the calls on the real designs then only run. Meant
+    for a background thread (sea_opt.parallel.Background) while the screen runs. Once per
+    settings in a process (a later call returns at once)."""
+    try:
+        key = hash(vs)
+    except TypeError:
+        key = None
+    if key is not None:
+        with _AHEAD_LOCK:
+            if key in _COMPILED_AHEAD:
+                return
+            _COMPILED_AHEAD.add(key)
+    ctl, sensor = confirm.reference_settings(vs)
+    n = max(confirm.confirmation_batch(vs), RADIUS_BATCH, PASSIVITY_BATCH)
+    one = np.ones(n)
+    cols = {"m_m": one, "b_m": one, "k_s": 1e3 * one, "F_sat": 1e3 * one, "V_sat": one,
+            "K_p": one, "K_d": 0.01 * one}
+    if vs.drivetrain is not None:  # the same program as the designs': their drive train
+        pairs = np.asarray(vs.drivetrain.backlash_by_combo).size
+        cols.update(verify_drivetrain.columns(vs.drivetrain, np.full(pairs, np.inf),
+                                              np.zeros(n, np.int64)))
+    rollout_columns(vs, cols, np.zeros(n, np.uint32), controller=ctl, dtype=np.float64,
+                    sensor=sensor, batch=confirm.confirmation_batch(vs), with_radius=False,
+                    trajectory_program=True, compile_only=True)
+    _radius.lower(*_linear_loop(cols, np.arange(RADIUS_BATCH)), vs.controller).compile()
+    sampled_passivity_batch.lower(*_linear_loop(cols, np.arange(PASSIVITY_BATCH)),
+                                  vs.controller).compile()
+
+
+RADIUS_BATCH = 1024
+"""Designs per call of the spectral-radius program (padded): one compiled shape serves the
+screen and sea_opt.verify_trajectories alike."""
+
+
 def sampled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> np.ndarray:
-    """Float64 spectral radius of the sampled linear loop of every design (one batch)."""
-    if np.asarray(cols["K_p"]).size == 0:
-        return np.empty(0)
-    return np.asarray(_radius(*_linear_loop(cols), vs.controller), float)
+    """Float64 spectral radius of the sampled linear loop of every design (batches of
+    RADIUS_BATCH, padded; a design's radius does not depend on its batch)."""
+    n = np.asarray(cols["K_p"]).size
+    out = []
+    for start in range(0, n, RADIUS_BATCH):
+        rows = _pad(np.arange(start, min(n, start + RADIUS_BATCH)), RADIUS_BATCH)
+        out.append(np.asarray(_radius(*_linear_loop(cols, rows), vs.controller),
+                              float)[:min(n, start + RADIUS_BATCH) - start])
+    return np.concatenate(out) if out else np.empty(0)
 
 
 def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
-                       front_rows=None, progress=None, after_screen=None) -> dict:
+                       front_rows=None, progress=None, after_screen=None,
+                       screen: bool = True) -> dict:
     """Screen designs (float32, vs.controller.substeps), confirm the scenarios near or past a
     limit or ordering the front (sea_opt.confirm), then every scenario of
     `front_rows(G, metrics, passed)` (rows the merged result gives) until those hold
     confirmed scenarios only. after_screen: called once the screen is done (or None).
+    screen=False: no screen (every value NaN, so every scenario of every design is
+    confirmed), for a few designs that are all confirmed anyway.
 
     Returns sea_opt.confirm.Confirmation.state() plus "radius" and "timings"."""
     import time
 
     t0 = time.perf_counter()
+    # The confirmation's programs compile on another core while the screen runs.
+    ahead = Background(lambda: compile_ahead(vs) if keys.size else None,
+                       "sea-opt-compile-ahead")
     cols = with_coupled_radius(vs, cols)
-    roll, _, _ = rollout_columns(vs, cols, keys, progress=progress, with_radius=False)
+    if screen:
+        roll, _, _ = rollout_columns(vs, cols, keys, progress=progress, with_radius=False)
+    else:
+        roll = {name: _unscreened(keys.size) for name in vs.scenarios}
     radius = sampled_radius(vs, cols)
     t1 = time.perf_counter()
     if after_screen is not None:
@@ -487,6 +588,7 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
         passed = np.all(state["G"] <= 0, axis=1)
         rows = np.asarray(front_rows(state["G"], state["met"], passed), dtype=np.int64)
         state["met"].update(sampled_passivity_rows(vs, cols, rows))
+    ahead.join()
     state["timings"] = {"verify_screen_s": t1 - t0, "verify_confirm_s": t2 - t1,
                         "verify_passivity_s": time.perf_counter() - t2}
     state["radius"] = radius
@@ -499,7 +601,7 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
     """Select the designs, screen and confirm their rollouts (sea_opt.confirm), and return
     their metrics, margins and verdicts (quiet=False: a progress line on stderr for the
     screen, sea_opt.progress; after_screen: called once the screen is done, when there are
-    designs, e.g. to compile sea_opt.verify_trajectories' programs alongside)."""
+    designs)."""
     import time
 
     t0 = time.perf_counter()
@@ -507,8 +609,6 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
     t1 = time.perf_counter()
     cols = _plants(s, index)
     keys = np.asarray(index, dtype=np.int64).astype(np.uint32)
-    # e.g. the trajectory programs compile while the confirmation runs (after the screen,
-    # whose own compilation they would compete with)
     after_screen = after_screen if index.size else None
 
     cf_rows = np.flatnonzero(np.isin(index, front_index))

@@ -433,14 +433,16 @@ def test_sampled_loop_margin_gradient_and_refinement(tmp_path):
     ds = s.space
     box = refine.Box.of(ds)
 
+    problem = s.problem  # built here (its device arrays), not inside a trace
+
     def margin(y, ic):
-        g, _, _ = refine.design_one(s.problem, ic, box.to_values(y))
+        g, _, _ = refine.design_one(problem, ic, box.to_values(y))
         return g[-1]
 
     Y = jnp.asarray([[0.4, 0.3, 0.2], [0.6, 0.9, 0.7], [0.8, 0.5, 0.5]])
     C = jnp.asarray([0, 1, 0])
-    rev = np.asarray(jax.vmap(jax.grad(margin))(Y, C))
-    fwd = np.asarray(jax.vmap(jax.jacfwd(margin))(Y, C))
+    rev = np.asarray(jax.jit(jax.vmap(jax.grad(margin)))(Y, C))
+    fwd = np.asarray(jax.jit(jax.vmap(jax.jacfwd(margin)))(Y, C))
     eps = 1e-6
     steps = jnp.asarray(np.concatenate([np.eye(3), -np.eye(3)]) * eps)  # +h e_j, then −h e_j
     # the forward value at Y ± h e_j: one compiled call per design

@@ -17,3 +17,17 @@ def rng():
     import numpy as np
 
     return np.random.default_rng(20261213)
+
+
+SLOW_FILES = ("test_refine_study.py", "test_refine.py", "test_rollout_drivetrain.py",
+              "test_report_browser.py", "test_verify.py", "test_sweep_devices.py",
+              "test_rollout.py", "test_identify.py", "test_confirm.py", "test_coupled.py")
+"""The files that take longest (pytest --durations on a 2-core machine), slowest first."""
+
+
+def pytest_collection_modifyitems(config, items):
+    """The slowest files first, so the test workers (pytest-xdist, a file per worker) finish
+    together instead of one waiting on a long file started last; the order within a file
+    and of the other files is kept."""
+    rank = {name: i for i, name in enumerate(SLOW_FILES)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(SLOW_FILES)))

@@ -490,13 +490,12 @@ def compile_ahead(vs: VerifySettings) -> None:
     settings in a process (a later call returns at once)."""
     try:
         key = hash(vs)
-    except TypeError:
-        key = None
-    if key is not None:
-        with _AHEAD_LOCK:
-            if key in _COMPILED_AHEAD:
-                return
-            _COMPILED_AHEAD.add(key)
+    except TypeError:  # settings holding arrays (a drive train): this object
+        key = id(vs)  # (a reused id only skips compiling ahead; the call compiles)
+    with _AHEAD_LOCK:
+        if key in _COMPILED_AHEAD:
+            return
+        _COMPILED_AHEAD.add(key)
     ctl, sensor = confirm.reference_settings(vs)
     n = max(confirm.confirmation_batch(vs), RADIUS_BATCH, PASSIVITY_BATCH)
     one = np.ones(n)

@@ -268,8 +268,9 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
                     batch: int | None = None, with_radius: bool = True,
                     trajectory_program: bool = False, compile_only: bool = False):
     """The [verify] scenarios of designs given as `plant_columns` (rollouts in `dtype`, padded
-    batches of vs.chunk_size, or of exactly `batch` designs each; design i's sensor noise
-    seeded by fold_in(seed, keys[i])). `controller`, `scenarios` and `sensor` default to the
+    batches of SCREEN_BATCH designs (vs.chunk_size if smaller), or of exactly `batch` designs
+    each, on every core (sea_opt.parallel); design i's sensor noise seeded by
+    fold_in(seed, keys[i])). `controller`, `scenarios` and `sensor` default to the
     settings' own; with_radius=False skips the spectral radius (returned empty).
     trajectory_program: run the program that also records trajectories even when they are
     not kept (the same metrics, bit for bit): the float64 confirmation and

@@ -475,3 +475,21 @@ def test_screen_keeping_no_pair_gives_an_empty_refinement(tmp_path):
     r = refine.refine(s, refine.RefineSettings(scalarizations=2, focus_scalarizations=2))
     assert r.front_f.shape == (0, len(s.objectives)) and r.stages == []
     assert r.evaluations == len(s.space.combos)
+
+
+def test_the_problem_first_built_inside_a_trace_is_concrete(tmp_path):
+    # Setup.problem is built on first use and kept: first used inside jit, its arrays must
+    # still be concrete, or the next caller outside that trace gets the trace's tracers.
+    p = tmp_path / "ctl.toml"
+    p.write_text(CONTROLLER_TEXT)
+    s = study_setup.setup(load_config(p), p)
+    box = refine.Box.of(s.space)
+    y = jnp.asarray([0.4, 0.3, 0.2])
+
+    def margin(y):
+        g, _, _ = refine.design_one(s.problem, 0, box.to_values(y))
+        return g[-1]
+
+    inside = float(jax.jit(margin)(y))  # builds s.problem inside the trace
+    assert not any(isinstance(a, jax.core.Tracer) for a in jax.tree_util.tree_leaves(s.problem))
+    assert float(margin(y)) == pytest.approx(inside, rel=1e-12)

@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import jax
 import numpy as np
 
 from .. import constraints, jobsize, kernel, model, space, task_config, verify_drivetrain
@@ -51,10 +52,13 @@ class Setup:
 
     @functools.cached_property
     def problem(self) -> kernel.DesignProblem:
-        """The study as a sea_opt.kernel.DesignProblem (float64 device arrays, built once)."""
-        return kernel.DesignProblem.from_space(self.space, self.req, self.lim,
-                                               self.sensor_resolution, self.objectives,
-                                               self.controller)
+        """The study as a sea_opt.kernel.DesignProblem (float64 device arrays, built once;
+        concrete even when first asked for inside a jit trace, so the cached arrays are
+        never that trace's tracers)."""
+        with jax.ensure_compile_time_eval():
+            return kernel.DesignProblem.from_space(self.space, self.req, self.lim,
+                                                   self.sensor_resolution, self.objectives,
+                                                   self.controller)
 
     @functools.cached_property
     def axes(self) -> dict:

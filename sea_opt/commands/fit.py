@@ -16,9 +16,9 @@ HELP = "identify m_m, b_m, F_sat, V_sat, friction, delay and gain from logged st
 DESCRIPTION = textwrap.dedent("""\
     Fit the paper's fixed-load plant (with Coulomb friction, a transport delay, a command
     gain, a sensor offset per log and the eq 12 motor limit) to logged step responses:
-    a convex (cvxpy, Huber) start, then an output-error Levenberg-Marquardt fit of all
-    logs jointly. Parameters the logs do not determine are reported as not identifiable,
-    with the bound the logs give.
+    a convex start (a non-negative Huber regression), then an output-error
+    Levenberg-Marquardt fit of all logs jointly. Parameters the logs do not determine are
+    reported as not identifiable, with the bound the logs give.
 
     Log columns (CSV with a header row), canonical names and SI units:
       t [s]  F_m_cmd [N] commanded motor force  F_l [N] measured spring force

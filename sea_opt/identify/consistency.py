@@ -180,8 +180,8 @@ def random_effects(values: np.ndarray, stderrs: np.ndarray) -> dict:
     the Knapp-Hartung variance and a t quantile on n - 1 degrees of freedom): the pooled mean
     and its 95% interval, the between-log standard deviation τ, the 95% prediction interval
     for one more log, Cochran's Q and its p-value (the logs agree when p >= 0.01)."""
-    from scipy.stats import chi2
-    from scipy.stats import t as student
+    # scipy.special, not scipy.stats (the same functions; a second of import time less)
+    from scipy.special import chdtrc, stdtrit
 
     ok = np.isfinite(values) & np.isfinite(stderrs) & (stderrs > 0)
     v, s = values[ok], stderrs[ok]
@@ -199,9 +199,9 @@ def random_effects(values: np.ndarray, stderrs: np.ndarray) -> dict:
     se = math.sqrt(1.0 / np.sum(ws))
     se_kh = math.sqrt(float(np.sum(ws * (v - mean) ** 2)) / (df * float(np.sum(ws))))
     se = max(se, se_kh)
-    tq = float(student.ppf(0.975, df))
+    tq = float(stdtrit(df, 0.975))
     half_pred = tq * math.sqrt(tau2 + se * se)
-    p = float(chi2.sf(q, df))
+    p = float(chdtrc(df, q))
     out.update({"mean": mean, "stderr": se, "ci95": [mean - tq * se, mean + tq * se],
                 "between_log_std": math.sqrt(tau2),
                 "prediction95": [mean - half_pred, mean + half_pred],

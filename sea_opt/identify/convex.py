@@ -17,6 +17,7 @@ import numpy as np
 
 from ..logs import StepLog
 from .settings import FitSettings
+from .smoothing import savitzky_golay
 
 # Stage 1: convex start.
 
@@ -61,8 +62,6 @@ class _Regression:
 
 def _regression_rows(logs: Sequence[StepLog], k_s: float, offsets: Sequence[float],
                      delays: np.ndarray, window: int) -> _Regression:
-    from scipy.signal import savgol_filter
-
     acc, vel, x, xl_all, valid = [], [], [], [], []
     cmds: list[list[np.ndarray]] = [[] for _ in delays]
     for g, off in zip(logs, offsets, strict=True):
@@ -79,19 +78,19 @@ def _regression_rows(logs: Sequence[StepLog], k_s: float, offsets: Sequence[floa
         # a gap spoils the derivatives of a whole window around it
         ok = np.convolve(ok.astype(float), np.ones(window), mode="same") >= window - 0.5
         w = min(window, len(tg) - (1 - len(tg) % 2))
-        xs = savgol_filter(xg, w, 3, deriv=0)
-        vs = savgol_filter(xg, w, 3, deriv=1, delta=dt)
-        as_ = savgol_filter(xg, w, 3, deriv=2, delta=dt)
+        xs = savitzky_golay(xg, w, 3)
+        vs = savitzky_golay(xg, w, 3, 1, dt)
+        as_ = savitzky_golay(xg, w, 3, 2, dt)
         # the held command on the grid, smoothed like x_m (same filter: the filtered signals
         # obey the same linear equation); a delay shifts the smoothed command
         k = np.clip(np.searchsorted(t, tg, side="right") - 1, 0, g.samples - 1)
-        us = savgol_filter(g.F_m_cmd[k], w, 3, deriv=0)
+        us = savitzky_golay(g.F_m_cmd[k], w, 3)
         for j, d in enumerate(delays):
             cmds[j].append(np.interp(tg - d, tg, us))
         acc.append(as_)
         vel.append(vs)
         x.append(xs)
-        xl_all.append(savgol_filter(xlg, w, 3, deriv=0))
+        xl_all.append(savitzky_golay(xlg, w, 3))
         valid.append(ok)
     cat = np.concatenate
     return _Regression(acc=cat(acc), vel=cat(vel), x=cat(x), xl=cat(xl_all),

@@ -160,7 +160,7 @@ def residual_checks(residuals: Sequence[np.ndarray], commands: Sequence[np.ndarr
                     lags: int = 20) -> dict:
     """Whiteness (Ljung-Box over `lags`, per log, by sample index) and input independence
     (residual vs command cross-correlation at lags 0..lags, 99% band 2.58/√N), with verdicts."""
-    from scipy.stats import chi2
+    from scipy.special import chdtrc  # chi² survival function
 
     per_log = []
     white_all = indep_all = True
@@ -170,7 +170,7 @@ def residual_checks(residuals: Sequence[np.ndarray], commands: Sequence[np.ndarr
         denom = float(np.sum(e * e)) or 1e-300
         r = np.array([np.sum(e[k:] * e[:n - k]) / denom for k in range(1, lags + 1)])
         q = float(n * (n + 2) * np.sum(r * r / (n - np.arange(1, lags + 1))))
-        p_white = float(chi2.sf(q, lags))
+        p_white = float(chdtrc(lags, q))
         uc = u - np.mean(u)
         du = float(np.sqrt(np.sum(uc * uc) * denom)) or 1e-300
         xc = np.array([np.sum(e[k:] * uc[:n - k]) / du for k in range(0, lags + 1)])

@@ -188,8 +188,8 @@ def test_two_parts_give_the_numbers_of_one_batch(trajectories):
     theta = np.array([130.0, 600.0, 18.0, 0.008, 0.96, 1300.0, 0.26, 0.0, 2.0])
     values = np.tile(theta, (len(logs), 1))
     values[:, 3] += 0.001 * np.arange(len(logs))  # a different delay per log
-    whole, parts = Evaluator(batch, grid), Evaluator(batch, grid, rows=3)
-    assert len(parts.parts) == 2
+    whole, parts = Evaluator(batch, grid), Evaluator(batch, grid, rows=3, sim_rows=3)
+    assert len(parts.parts) == len(parts.sim_parts) == 2
     for a, b in zip(whole.simulate_all(values), parts.simulate_all(values), strict=True):
         np.testing.assert_array_equal(a, b)
     modes = ["shared"] * 3 + ["per-log"] + ["shared"] * 3 + ["held", "per-log"]

@@ -372,8 +372,9 @@ def fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog] = (),
     rest = np.array([rest_offset(g) for g in fit_logs])
 
     # one padded batch for every log: the fit batch and validation chunks share the compiled
-    # programs (n_fit logs per call, same sample and step counts); both programs compile in
-    # the background while the convex stage runs (v_eps is traced: set afterwards)
+    # programs (the simulation n_fit logs per call, the Jacobian `rows`; same sample and step
+    # counts); both compile in the background while the convex stage runs (v_eps is traced:
+    # set afterwards)
     full, grid = prepare(all_logs, k_s, f.h, 1.0)
     batch = _select(full, np.arange(f.n), np.ones(f.n))
     rows = chunk_rows(f.n)
@@ -381,7 +382,8 @@ def fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog] = (),
     say("compiling the simulator and its Jacobian (in the background); convex start")
     with ThreadPoolExecutor(max_workers=2) as pool:
         zeros = jnp.zeros((rows, 8))
-        sim_job = pool.submit(lambda: simulate_logs.lower(zeros, part, grid).compile())
+        sim_job = pool.submit(lambda: simulate_logs.lower(jnp.zeros((f.n, 8)), batch,
+                                                          grid).compile())
         jac_job = pool.submit(lambda: log_normal_equations.lower(
             zeros, jnp.zeros(rows), part, grid).compile())
         windows = [w for w in (7, 13, 25) if w <= min(g.samples for g in f.logs) // 2] or [5]
@@ -389,7 +391,7 @@ def fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog] = (),
         v_eps = settings.friction_smoothing * max(st.peak_speed for st in starts)
         grid = type(grid)(h=grid.h, k_s=grid.k_s, v_eps=jnp.asarray(float(v_eps)), K=grid.K)
         programs = (sim_job.result(), jac_job.result())
-    f.evaluator = Evaluator(batch, grid, programs, rows)
+    f.evaluator = Evaluator(batch, grid, programs, rows, sim_rows=f.n)
     start, values = _best_start(f, starts, rest)
 
     say(f"joint fit of {f.n} log(s), {f.n_obs} samples")

@@ -8,8 +8,8 @@ damping and accepts or rejects its own steps; a joint fit is the case of a singl
 
 The Jacobian comes per log from one compiled program (forward mode through the rollout,
 `simulator.log_normal_equations`), whatever the layout: a new layout never recompiles. Where
-a second core is idle when the fit starts, the logs run in two parts on two threads; each
-log's numbers are the same either way.
+a second core is idle when the fit starts, the Jacobian pass runs the logs in two parts on two
+threads; each log's numbers are the same either way.
 """
 
 from __future__ import annotations
@@ -102,10 +102,12 @@ class LMResult:
 
 
 CHUNKS = 2
-"""Logs are simulated in at most this many equal parts, each on its own thread: the rollout is
-a long serial chain whose cost per fine step hardly grows with the logs it carries, so two
-parts (each about 0.6 of the whole) use two cores. The split does not change a number
-(each log is computed on its own); it only costs CPU time (+25 %) where no core is free."""
+"""The Jacobian pass runs in at most this many equal parts of the logs, each on its own thread:
+it is a long serial chain whose cost grows slowly with the logs it carries (ten real logs: 62
+ms for five, 102 ms for ten), so two parts use two cores. The simulation alone is bound by the
+per-operation cost of the loop, not by the logs (17 ms for five, 19 ms for ten): it runs the
+whole batch on one thread. A split does not change a number (each log is computed on its
+own); it only costs CPU time where no core is free."""
 
 
 @functools.cache
@@ -168,41 +170,48 @@ def split_batch(batch: LogArrays, rows: int) -> list[LogArrays]:
 
 class Evaluator:
     """The two compiled programs over one batch of logs: per-log SSR, and the normal
-    equations in q for a layout. The programs run on parts of `rows` logs (default: the
-    whole batch), CHUNKS of them at once."""
+    equations in q for a layout. The Jacobian program runs on parts of `rows` logs, the
+    simulation on parts of `sim_rows` (default for both: the whole batch), CHUNKS parts at
+    once."""
 
     def __init__(self, batch: LogArrays, grid: Grid, programs: tuple | None = None,
-                 rows: int | None = None):
+                 rows: int | None = None, sim_rows: int | None = None):
         self.batch, self.grid = batch, grid
         self.w = np.asarray(batch.w)
         self.y = np.asarray(batch.y)
         self.n = self.w.shape[0]
         self.rows = rows or self.n
-        self.parts = [batch] if self.rows == self.n else split_batch(batch, self.rows)
-        # ahead-of-time compiled (simulate_logs, log_normal_equations) for `rows` logs
+        self.sim_rows = sim_rows or self.n
+        self.parts = self._split(self.rows)
+        self.sim_parts = self._split(self.sim_rows)
+        # ahead-of-time compiled (simulate_logs for `sim_rows` logs, log_normal_equations
+        # for `rows` logs)
         self.programs = programs or (simulate_logs, log_normal_equations)
+
+    def _split(self, rows: int) -> list[LogArrays]:
+        return [self.batch] if rows == self.n else split_batch(self.batch, rows)
 
     def with_batch(self, batch: LogArrays) -> Evaluator:
         """The same programs on another batch (any number of logs)."""
-        return Evaluator(batch, self.grid, self.programs, self.rows)
+        return Evaluator(batch, self.grid, self.programs, self.rows, self.sim_rows)
 
     def with_grid(self, grid: Grid) -> Evaluator:
         """The same programs with other traced grid values (the same K)."""
-        return Evaluator(self.batch, grid, self.programs, self.rows)
+        return Evaluator(self.batch, grid, self.programs, self.rows, self.sim_rows)
 
-    def _run(self, program, *per_log: np.ndarray) -> list[np.ndarray]:
+    def _run(self, program, parts: list[LogArrays], rows: int,
+             *per_log: np.ndarray) -> list[np.ndarray]:
         """program(per-log arrays of one part..., part, grid) over every part, joined."""
-        total = len(self.parts) * self.rows
+        total = len(parts) * rows
         padded = [np.concatenate([a, np.repeat(a[:1], total - self.n, axis=0)]) for a in per_log]
 
         def one(i: int):
-            sl = slice(i * self.rows, (i + 1) * self.rows)
-            out = program(*(jnp.asarray(a[sl]) for a in padded), self.parts[i], self.grid)
+            sl = slice(i * rows, (i + 1) * rows)
+            out = program(*(jnp.asarray(a[sl]) for a in padded), parts[i], self.grid)
             return [np.asarray(o) for o in out]
 
-        outs = list(_pool().map(one, range(len(self.parts)))) if len(self.parts) > 1 \
-            else [one(0)]
-        return [np.concatenate(parts)[: self.n] for parts in zip(*outs, strict=True)]
+        outs = list(_pool().map(one, range(len(parts)))) if len(parts) > 1 else [one(0)]
+        return [np.concatenate(p)[: self.n] for p in zip(*outs, strict=True)]
 
     def simulate(self, columns: np.ndarray) -> np.ndarray:
         """F_l without offset for every log (n, S)."""
@@ -210,7 +219,8 @@ class Evaluator:
 
     def simulate_all(self, columns: np.ndarray) -> tuple[np.ndarray, ...]:
         """(F_l without offset (n, S), saturated fraction (n,), peak speed (n,))."""
-        return tuple(self._run(self.programs[0], np.asarray(columns[:, :N_THETA])))
+        return tuple(self._run(self.programs[0], self.sim_parts, self.sim_rows,
+                               np.asarray(columns[:, :N_THETA])))
 
     def ssr_per_log(self, columns: np.ndarray) -> np.ndarray:
         sim = self.simulate(columns)
@@ -220,7 +230,8 @@ class Evaluator:
     def normal_equations(self, layout: Layout, q: np.ndarray):
         """(JᵀJ, Jᵀr) in q and the SSR per log."""
         cols = layout.columns(q)
-        jtj_l, jtr_l, ssr = self._run(self.programs[1], cols[:, :N_THETA], cols[:, N_THETA])
+        jtj_l, jtr_l, ssr = self._run(self.programs[1], self.parts, self.rows,
+                                      cols[:, :N_THETA], cols[:, N_THETA])
         d = layout.derivative(q)
         jtj = np.zeros((layout.n_q, layout.n_q))
         jtr = np.zeros(layout.n_q)

@@ -82,12 +82,17 @@ def _held_command(t: jax.Array, log: LogArrays) -> tuple[jax.Array, jax.Array]:
     return jnp.where(before, log.u_first, log.u[j]), jnp.where(before, -jnp.inf, log.t_level[j])
 
 
-def _input_gramian(a: jax.Array, b: jax.Array, tau: jax.Array) -> jax.Array:
-    """Γ(τ) = ∫_0^τ e^{A s} B ds by its Taylor series to τ⁴ (τ <= h, ‖A h‖ <= ~0.5: the next
-    term is below 3e-4 of one step's input and enters only at command changes)."""
+def _gramian_terms(a: jax.Array, b: jax.Array) -> tuple[jax.Array, ...]:
+    """(B, A B, A² B, A³ B): the terms of _input_gramian, fixed over a log."""
     ab = a @ b
     a2b = a @ ab
-    a3b = a @ a2b
+    return b, ab, a2b, a @ a2b
+
+
+def _input_gramian(terms: tuple[jax.Array, ...], tau: jax.Array) -> jax.Array:
+    """Γ(τ) = ∫_0^τ e^{A s} B ds by its Taylor series to τ⁴ (τ <= h, ‖A h‖ <= ~0.5: the next
+    term is below 3e-4 of one step's input and enters only at command changes)."""
+    b, ab, a2b, a3b = terms
     return tau * b + tau**2 / 2 * ab + tau**3 / 6 * a2b + tau**4 / 24 * a3b
 
 
@@ -156,9 +161,15 @@ def simulate_log(theta: jax.Array, log: LogArrays, grid: Grid) -> tuple[jax.Arra
     a_c = jnp.stack([jnp.stack([jnp.zeros_like(m_m), jnp.ones_like(m_m)]),
                      jnp.stack([-k_s / m_m, -b_m / m_m])])
     b_c = jnp.stack([jnp.zeros_like(m_m), 1.0 / m_m])
+    terms = _gramian_terms(a_c, b_c)
     f0 = jnp.clip(g * _deadband(log.u_first, dead), -f_sat, f_sat)
     x0 = f0 / k_s + log.xl_fine[0]
-    state0 = jnp.stack([x0, jnp.zeros_like(x0)])
+    v0 = jnp.zeros_like(x0)
+    # the input Gramian of each step's remainder after its command change, and the maps'
+    # entries, written out so that each step is elementwise arithmetic on scalars
+    gx, gv = jax.vmap(lambda p: _input_gramian(terms, (1.0 - p) * h))(phi).T
+    a00, a01, a10, a11 = ad[0, 0], ad[0, 1], ad[1, 0], ad[1, 1]
+    b0, b1 = bd[0], bd[1]
 
     def forces(v, ua, ub, xl):
         limit = f_sat * jnp.maximum(0.0, 1.0 - jnp.abs(v) / v_sat)
@@ -169,17 +180,19 @@ def simulate_log(theta: jax.Array, log: LogArrays, grid: Grid) -> tuple[jax.Arra
     def step(state, inputs):
         # the nonlinear force is evaluated at the step's mid speed (predicted with the force
         # at its start), which makes the saturation and friction second-order accurate in h
-        ua, ub, ph, xl = inputs
-        gamma = _input_gramian(a_c, b_c, (1.0 - ph) * h)
-        f_start, jump, _ = forces(state[1], ua, ub, xl)
-        predicted = ad @ state + bd * f_start + gamma * jump
-        f_mid, jump, saturated = forces(0.5 * (state[1] + predicted[1]), ua, ub, xl)
-        new = ad @ state + bd * f_mid + gamma * jump
-        return new, (new, saturated)
+        x, v = state
+        ua, ub, gx_k, gv_k, xl = inputs
+        free_x = a00 * x + a01 * v
+        free_v = a10 * x + a11 * v
+        f_start, jump, _ = forces(v, ua, ub, xl)
+        v_predicted = free_v + b1 * f_start + gv_k * jump
+        f_mid, jump, saturated = forces(0.5 * (v + v_predicted), ua, ub, xl)
+        new = (free_x + b0 * f_mid + gx_k * jump, free_v + b1 * f_mid + gv_k * jump)
+        return new, (*new, saturated)
 
-    _, (states, saturated) = jax.lax.scan(step, state0, (u_a, u_b, phi, log.xl_fine))
-    states = jnp.concatenate([state0[None, :], states], axis=0)
-    x, v = states[:, 0], states[:, 1]
+    _, (xs, vs, saturated) = jax.lax.scan(step, (x0, v0), (u_a, u_b, gx, gv, log.xl_fine))
+    x = jnp.concatenate([x0[None], xs])
+    v = jnp.concatenate([v0[None], vs])
     i, s = log.idx, log.frac
     s2, s3 = s * s, s * s * s
     x_t = ((2 * s3 - 3 * s2 + 1) * x[i] + (s3 - 2 * s2 + s) * h * v[i]
@@ -260,8 +273,10 @@ def log_normal_equations(thetas: jax.Array, offsets: jax.Array, batch: LogArrays
         def residual(th):
             return log.w * (log.y - simulate_log(th, log, grid)[0] - offset)
 
-        r = residual(theta)
-        jac = jnp.concatenate([jax.jacfwd(residual)(theta), -log.w[:, None]], axis=1)
+        # one forward pass carries the residual and its 8 directional derivatives
+        r, d_theta = jax.vmap(lambda e: jax.jvp(residual, (theta,), (e,)), out_axes=(None, 1))(
+            jnp.eye(theta.shape[0], dtype=theta.dtype))
+        jac = jnp.concatenate([d_theta, -log.w[:, None]], axis=1)
         return jac.T @ jac, jac.T @ r, jnp.sum(r * r)
 
     return jax.vmap(one)(thetas, offsets, batch)

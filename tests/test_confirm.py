@@ -129,21 +129,27 @@ def test_a_design_confirms_the_same_whichever_designs_share_its_batch(near_limit
 
     s, vs, cols, keys = near_limit
     ctl, sensor = confirm.reference_settings(vs)
+    batch = confirm.confirmation_batch(vs)  # the confirmation's own compiled program
 
     def run(rows, **kw):
         sub = {k: np.asarray(v)[rows] for k, v in cols.items()}
         return verify.rollout_columns(vs, sub, keys[rows], controller=ctl, dtype=np.float64,
-                                      sensor=sensor, **kw)
+                                      sensor=sensor, batch=batch, with_radius=False,
+                                      trajectory_program=True, **kw)
 
-    a, _, _ = run(np.arange(6), batch=8)
-    b, _, _ = run(np.array([4, 1]), batch=8)
+    a, _, _ = run(np.arange(6))
+    b, _, _ = run(np.array([4, 1]))
     for f in a["stiction"]:
         np.testing.assert_array_equal(a["stiction"][f][[4, 1]], b["stiction"][f])
     _, _, t1 = run(np.arange(6), keep_trajectory=True)
-    _, _, t2 = run(np.arange(6), keep_trajectory=True, batch=4)  # two batches, one padded
+    # the six designs again behind a full batch of copies: two batches, the second padded
+    rows = np.concatenate([np.arange(batch) % 6, np.arange(6)])
+    _, _, t2 = run(rows, keep_trajectory=True)
     for name in t1:
-        assert t2[name].F_l.shape == t1[name].F_l.shape == (6, t1[name].t.shape[1])
-        np.testing.assert_allclose(t2[name].F_l, t1[name].F_l, rtol=1e-12, atol=1e-9)
+        assert t1[name].F_l.shape == (6, t1[name].t.shape[1])
+        assert t2[name].F_l.shape == (batch + 6, t1[name].t.shape[1])
+        np.testing.assert_allclose(t2[name].F_l[batch:], t1[name].F_l, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(t2[name].F_l[:6], t1[name].F_l, rtol=1e-12, atol=1e-9)
 
 
 def test_the_written_rows_do_not_move_with_the_screen_step(near_limit):

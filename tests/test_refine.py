@@ -69,17 +69,24 @@ def test_gradient_matches_central_differences(tiny):
 
     def outputs(y, ic):
         g, _, f = refine.design_one(s.problem, ic, box.to_values(y))
-        # the objectives and the finite (k_s- or gain-dependent) margins
-        return jnp.concatenate([f, g[jnp.array([0, 1, 7, 8])]])
+        # the objectives and finite k_s- or gain-dependent margins (large-force bandwidth,
+        # stiction, proportional and derivative gain)
+        return jnp.concatenate([f, g[jnp.array([0, 1, 8, 9])]])
 
-    for ic, y in ((0, [0.55, 0.4, 0.3]), (1, [0.7, 0.8, 0.6])):
-        y = jnp.asarray(y)
-        jac = np.asarray(jax.jacfwd(outputs)(y, ic))
-        jac_rev = np.asarray(jax.jacrev(outputs)(y, ic))
-        eps = 1e-6
-        fd = np.stack([(np.asarray(outputs(y + eps * e, ic)) - np.asarray(outputs(y - eps * e, ic)))
-                       / (2 * eps) for e in np.eye(3)], axis=1)
-        assert np.all(np.isfinite(jac))
+    eps = 1e-6
+    steps = jnp.asarray(np.concatenate([np.eye(3), -np.eye(3)]) * eps)  # +h e_j, then −h e_j
+
+    def derivatives(y, ic):
+        # forward and reverse mode, and the outputs at y ± h e_j (central differences)
+        return (jax.jacfwd(outputs)(y, ic), jax.jacrev(outputs)(y, ic),
+                jax.vmap(outputs, in_axes=(0, None))(y[None, :] + steps, ic))
+
+    Y = jnp.asarray([[0.55, 0.4, 0.3], [0.7, 0.8, 0.6]])
+    C = jnp.asarray([0, 1])
+    jacs, revs, values = (np.asarray(a) for a in jax.jit(jax.vmap(derivatives))(Y, C))
+    for jac, jac_rev, v in zip(jacs, revs, values, strict=True):
+        fd = ((v[:3] - v[3:]) / (2 * eps)).T
+        assert np.all(np.isfinite(jac)) and np.all(np.isfinite(fd))
         # central differences: truncation O(eps²) and rounding ~1e-16·|f|/eps, so 1e-6
         # relative to the row's scale is far above both and far below any real error
         scale = np.maximum(np.abs(fd).max(axis=1, keepdims=True), 1e-12)
@@ -441,14 +448,17 @@ def test_sampled_loop_margin_gradient_and_refinement(tmp_path):
 
     Y = jnp.asarray([[0.4, 0.3, 0.2], [0.6, 0.9, 0.7], [0.8, 0.5, 0.5]])
     C = jnp.asarray([0, 1, 0])
-    rev = np.asarray(jax.jit(jax.vmap(jax.grad(margin)))(Y, C))
-    fwd = np.asarray(jax.jit(jax.vmap(jax.jacfwd(margin)))(Y, C))
     eps = 1e-6
     steps = jnp.asarray(np.concatenate([np.eye(3), -np.eye(3)]) * eps)  # +h e_j, then −h e_j
-    # the forward value at Y ± h e_j: one compiled call per design
-    at = jax.jit(jax.vmap(margin, in_axes=(0, None)))
+
+    def derivatives(y, ic):
+        # reverse and forward mode, and the forward value at y ± h e_j: one compiled program
+        return (jax.grad(margin)(y, ic), jax.jacfwd(margin)(y, ic),
+                jax.vmap(margin, in_axes=(0, None))(y[None, :] + steps, ic))
+
+    rev, fwd, values = (np.asarray(a) for a in jax.jit(jax.vmap(derivatives))(Y, C))
     for i in range(Y.shape[0]):
-        v = np.asarray(at(Y[i][None, :] + steps, C[i]))
+        v = values[i]
         fd = (v[:3] - v[3:]) / (2 * eps)
         np.testing.assert_allclose(rev[i], fd, rtol=1e-6, atol=1e-9)
         np.testing.assert_allclose(fwd[i], fd, rtol=1e-6, atol=1e-9)

@@ -115,26 +115,28 @@ def test_merged_pareto_csv(study_run):
     # through sea_opt.model directly (eqs 7-8, 15-16, 19-20): k_s [N/m], omega_c [Hz].
     s = study_setup.setup(load_config(p), p)
     req = s.req
-    F = []
-    for r in rows:
-        F.append([float(r[col["actuator_mass_kg"]]), -float(r[col["lfb_hz"]]),
-                  float(r[col["impedance_max_N_per_m"]])])
-        if r[-1] != "refined":
-            continue
+    F = np.array([[float(r[col["actuator_mass_kg"]]), -float(r[col["lfb_hz"]]),
+                   float(r[col["impedance_max_N_per_m"]])] for r in rows])
+    refined_rows = [r for r in rows if r[-1] == "refined"]
+    for r in refined_rows:
         assert r[col["index"]] == ""
-        k_s, wc_hz, z = (float(r[col[c]]) for c in ("k_s_N_per_m", "omega_c_hz", "zeta_c"))
-        assert 1e4 <= k_s <= 1e7 and 20 <= wc_hz <= 35 and 0.7 <= z <= 1.0
-        plant = Plant(m_m=float(r[col["m_m_kg"]]), b_m=float(r[col["b_m_N_s_per_m"]]), k_s=k_s,
-                      F_sat=float(r[col["F_sat_N"]]), V_sat=float(r[col["V_sat_m_per_s"]]))
-        gains = model.gains_for(plant, TWO_PI * wc_hz, z)
-        m = model.metrics(plant, gains, req)
-        # same closed forms, same float64 inputs up to the CSV's round-trip repr: 1e-12
-        assert float(m.lfb) / TWO_PI == pytest.approx(float(r[col["lfb_hz"]]), rel=1e-12)
-        assert float(m.impedance_max) == pytest.approx(float(r[col["impedance_max_N_per_m"]]),
-                                                       rel=1e-12)
         assert r[col["status"]] == "ok"
         assert all(float(r[col[c]]) <= 0 for c in header if c.startswith("g_"))
-    F = np.array(F)
+
+    def column(name):
+        return np.array([float(r[col[name]]) for r in refined_rows])
+
+    k_s, wc_hz, z = column("k_s_N_per_m"), column("omega_c_hz"), column("zeta_c")
+    assert np.all((1e4 <= k_s) & (k_s <= 1e7) & (20 <= wc_hz) & (wc_hz <= 35)
+                  & (0.7 <= z) & (z <= 1.0))
+    # every refined row at once: the closed forms are elementwise in the design
+    plant = Plant(m_m=column("m_m_kg"), b_m=column("b_m_N_s_per_m"), k_s=k_s,
+                  F_sat=column("F_sat_N"), V_sat=column("V_sat_m_per_s"))
+    m = model.metrics(plant, model.gains_for(plant, TWO_PI * wc_hz, z), req)
+    # same closed forms, same float64 inputs up to the CSV's round-trip repr: 1e-12
+    np.testing.assert_allclose(np.asarray(m.lfb) / TWO_PI, column("lfb_hz"), rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(m.impedance_max), column("impedance_max_N_per_m"),
+                               rtol=1e-12)
     assert pareto.non_dominated(F).all()  # the merged front: no row dominates another
 
 
@@ -188,9 +190,11 @@ def test_verify_designs_matches_the_grid_path(tmp_path):
 # The chosen designs, summary.json and the plots come from the merged front
 
 VERIFY_FAST = ("[verify]\nsample_rate_hz = 1000\nstep_horizon_s = 0.05\nstiction_horizon_s = 0.05\n"
-               "sine_periods = 4\nimpedance_periods = 4\nquantization_N = 0.5\n"
-               "noise_std_N = 0.2\n")
-"""A short [verify] stage with sensor noise on (so that the noise key matters)."""
+               "scenarios = [\"step\", \"stiction\"]\nreference_runs = 1\n"
+               "quantization_N = 0.5\nnoise_std_N = 0.2\n")
+"""A short [verify] stage with sensor noise on (so that the noise key matters): two
+scenarios, one confirmation run per design (sea_opt.confirm), so the judged metric of a
+design is that one run's."""
 
 CHOSEN = (BASE.replace("plots = false", "plots = true")
           + REFINE.replace("densify = 4", "densify = 1") + VERIFY_FAST)
@@ -299,8 +303,8 @@ def test_refined_chosen_trajectory_is_the_one_judged(tmp_path):
     # computed with: the rollout metrics of the trajectory run equal the judged ones (same
     # float32 computation in another batch size: 1e-6 relative), and another key (sensor
     # noise on) gives another run.
-    # One confirmation run per design, so the judged metric is that run's (sea_opt.confirm).
-    p = write(tmp_path, CHOSEN.replace("[verify]\n", "[verify]\nreference_runs = 1\n", 1))
+    # One confirmation run per design (VERIFY_FAST), so the judged metric is that run's.
+    p = write(tmp_path, CHOSEN)
     s = study_setup.setup(load_config(p), p)
     res = sweep.run_sweep(s, collect_feasible=s.verify.max_candidates)
     vr = verify.verify(s, s.verify, res.feasible_index, res.front_index)

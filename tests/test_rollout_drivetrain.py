@@ -76,7 +76,9 @@ def _deadband(b):
     return force, (-b / 2, b / 2)
 
 
-SINE = sc.Sine(200.0, 3.0, horizon_s=0.5)
+SINE = sc.Sine(200.0, 3.0, horizon_s=0.5, settle_s=1 / 6)
+"""A sine force through the backlash; its metric window (settle_s, static) is the window
+test's, so both tests run the same compiled rollouts (the trajectory does not depend on it)."""
 
 
 def test_backlash_converges_with_substeps_to_the_event_located_reference():
@@ -98,10 +100,10 @@ def test_backlash_converges_with_substeps_to_the_event_located_reference():
     ratios = np.array(errs[:-1]) / np.array(errs[1:])
     assert np.all(ratios > 2.0), (errs, ratios)
     assert errs[-1] < 1e-5 * SINE.amplitude_N
-    # and the backlash matters: the linear spring's response is far from the reference
-    _, lin = ro.rollout(PLANT, g, SINE, ro.Controller(1000.0, 64), limits=LINEAR,
-                        keep_trajectory=True)
-    assert np.max(np.abs(np.asarray(lin.F_l[0]) - ref)) > 20 * errs[-1]
+    # and the backlash matters: the linear spring's response (the same reference without
+    # the gap) is far from it
+    lin = _reference(lambda x: K * x, (), g, 1000.0, SINE, n)
+    assert np.max(np.abs(lin - ref)) > 20 * errs[-1]
 
 
 def test_window_metric_converges_with_substeps():
@@ -110,7 +112,7 @@ def test_window_metric_converges_with_substeps():
     g = _gains()
     b = 0.5e-3
     force, kinks = _deadband(b)
-    scen = sc.Sine(200.0, 3.0, horizon_s=0.5, settle_s=1 / 6)
+    scen = SINE
     ref = _reference(force, kinks, g, 1000.0, scen, 500)
     t = np.arange(500) / 1000.0
     k_win = 500 - int(round(1.0 / 3.0 * 1000))  # the last whole periods, as _window takes
@@ -118,7 +120,7 @@ def test_window_metric_converges_with_substeps():
     rel = []
     for n_sub in (8, 32, 64):
         m, _ = ro.rollout(PLANT, g, scen, ro.Controller(1000.0, n_sub), limits=LINEAR,
-                          drivetrain=ro.Drivetrain(b))
+                          drivetrain=ro.Drivetrain(b), keep_trajectory=True)
         rel.append(abs(float(m.rms_error_N[0]) - ref_rms) / ref_rms)
     assert rel[0] > rel[1] > rel[2]
     assert rel[2] < 1e-4
@@ -208,10 +210,10 @@ def test_hardening_table_matches_solve_ivp():
         # reference's own error).
         assert errs[1] < errs[0]
         assert errs[1] < 1e-6 * 300.0
-        # the hardening matters: the linear spring's response is far from it
-        _, lin = ro.rollout(PLANT, g, scen, ro.Controller(1000.0, 32), limits=LINEAR,
-                            keep_trajectory=True)
-        assert np.max(np.abs(np.asarray(lin.F_l[0]) - ref)) > 100 * errs[1]
+        # the hardening matters: the linear spring's response (the same reference with
+        # k_s δ) is far from it
+        lin = _reference(lambda x: K * x, (), g, 1000.0, scen, 300)
+        assert np.max(np.abs(lin - ref)) > 100 * errs[1]
 
 
 def test_table_with_backlash_is_the_shifted_table(rng):

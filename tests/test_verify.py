@@ -17,6 +17,10 @@ from .test_study_config import BASE, run_bad
 
 VERIFY = "[verify]\nsample_rate_hz = 1000\ndelay_samples = 1\nquantization_N = 2.5\n" \
          "stiction_N = 40\ncoulomb_N = 30\n"
+# 500 Hz with one sample of delay: the stiffer springs' sampled loops go unstable; seeded
+# sensor noise on. The study-level tests share it (and so their compiled rollouts).
+VERIFY_500 = VERIFY.replace("sample_rate_hz = 1000", "sample_rate_hz = 500") \
+    + "noise_std_N = 0.5\n"
 # Exact-regime settings: a fast controller, no sensor effects; friction set per test.
 FAST = "[verify]\nsample_rate_hz = 20000\nsubsteps = 1\nsine_amplitude_N = 1\n" \
        "step_amplitude_N = 1\nimpedance_amplitude_mm = 1e-4\nstiction_N = 0\n"
@@ -143,9 +147,7 @@ def test_rollout_metrics_agree_with_linear_theory_and_eq23(tmp_path):
 
 def test_study_rejects_for_time_domain_reasons_and_is_deterministic(tmp_path):
     p = tmp_path / "study.toml"
-    # 500 Hz with one sample of delay: the stiffer springs' sampled loops go unstable.
-    p.write_text(BASE + VERIFY.replace("sample_rate_hz = 1000", "sample_rate_hz = 500")
-                 + "noise_std_N = 0.5\n")
+    p.write_text(BASE + VERIFY_500)
     for out in ("a", "b"):
         assert main(["run", str(p), "--out", str(tmp_path / out), "--quiet"]) == 0
     a = (tmp_path / "a" / "pareto.csv").read_bytes()
@@ -172,7 +174,7 @@ def test_rollout_objectives_front_matches_brute_force(tmp_path):
     passing designs not dominated over closed-form and rollout objectives together (brute
     force over every pair), and a rollout objective that is a margin's metric is read from the
     same per-design metrics pareto.csv reports."""
-    s = setup_of(tmp_path, BASE + VERIFY + "objectives = [\"rollout_static_error\"]\n")
+    s = setup_of(tmp_path, BASE + VERIFY_500 + "objectives = [\"rollout_static_error\"]\n")
     res = sweep.run_sweep(s, collect_feasible=s.verify.max_candidates)
     vr = verify.verify(s, s.verify, res.feasible_index, res.front_index)
     front, _ = verify.verified_front(s, vr)
@@ -196,7 +198,7 @@ def test_rollout_objectives_front_matches_brute_force(tmp_path):
 def test_infinite_rollout_objective_orders_as_worst(tmp_path):
     """A step that never settles has an infinite settling time: the front keeps working (no
     error from the finite-only Pareto filter) and orders it as the worst value there is."""
-    s = setup_of(tmp_path, BASE + VERIFY + "objectives = [\"rollout_step_settling_time\"]\n")
+    s = setup_of(tmp_path, BASE + VERIFY_500 + "objectives = [\"rollout_step_settling_time\"]\n")
     res = sweep.run_sweep(s, collect_feasible=s.verify.max_candidates)
     vr = verify.verify(s, s.verify, res.feasible_index, res.front_index)
     rows = np.flatnonzero(vr.passed)

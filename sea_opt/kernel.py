@@ -282,10 +282,17 @@ def evaluate_indices(problem: DesignProblem, axes: dict[str, Array], index: np.n
     return _gather(outs)
 
 
+DESIGN_BATCHES = (64, 512, 4096)
+"""The padded batch sizes `evaluate_designs` picks from when the caller names none: a few
+compiled shapes serve any number of designs (the kernel is elementwise along the batch, so
+the padding changes no result)."""
+
+
 def evaluate_designs(problem: DesignProblem, pair: np.ndarray, values: np.ndarray,
                      chunk: int | None = None) -> DesignEval:
     """Host DesignEval of designs (pair (n,), values (n, 3) = k_s, g1, g2; SI), off the grid
-    or on it, in padded chunks of `chunk` rows (None: one call of exactly n rows)."""
+    or on it, in padded chunks of `chunk` rows (None: the smallest of DESIGN_BATCHES that holds
+    them, chunks of the largest beyond)."""
     pair = np.asarray(pair, dtype=np.int64)
     values = np.asarray(values, dtype=np.float64).reshape(-1, 3)
     n = int(pair.size)
@@ -293,8 +300,7 @@ def evaluate_designs(problem: DesignProblem, pair: np.ndarray, values: np.ndarra
         return _empty(problem)
     dtype = problem.pairs["m_m"].dtype
     if chunk is None:
-        out = evaluate_values_batch(problem, jnp.asarray(pair), jnp.asarray(values, dtype=dtype))
-        return _gather([(n, out)])
+        chunk = next((b for b in DESIGN_BATCHES if b >= n), DESIGN_BATCHES[-1])
     outs = [(rows, evaluate_values_batch(problem, jnp.asarray(pair[pos]),
                                          jnp.asarray(values[pos], dtype=dtype)))
             for _, rows, pos in padded_chunks(n, chunk)]

@@ -230,15 +230,16 @@ def test_sampled_passivity_minimum_and_its_loss_with_delay():
     """The grid minimum: the 1 kHz loop with one sample of delay is active somewhere below
     Nyquist (Re Z_s < 0); at 20 kHz the same gains are far closer to passive; vmapped over
     candidates it equals the per-candidate call."""
+    import jax
+
+    passivity = jax.jit(coupled.sampled_passivity, static_argnums=2)  # one design per call
     kp, kd = _gains()
     p = Plant(m_m=M, b_m=B, k_s=K, F_sat=1350.0, V_sat=0.25)
     g = model.Gains(kp, kd)
-    lo, f_lo = coupled.sampled_passivity(p, g, R.Controller(1000.0, 1, delay_samples=1))
-    hi, _ = coupled.sampled_passivity(p, g, R.Controller(20000.0, 1, delay_samples=1))
+    lo, f_lo = passivity(p, g, R.Controller(1000.0, 1, delay_samples=1))
+    hi, _ = passivity(p, g, R.Controller(20000.0, 1, delay_samples=1))
     assert float(lo) < 0 and abs(float(hi)) < 0.05 * abs(float(lo))
     # brute force at the grid's minimum frequency agrees in sign and value
-    import jax
-
     f = coupled.passivity_frequencies_hz(1000.0)
     ctl = R.Controller(1000.0, 1, delay_samples=1)
     vals = np.real(np.asarray(jax.jit(jax.vmap(
@@ -249,6 +250,6 @@ def test_sampled_passivity_minimum_and_its_loss_with_delay():
     gb = model.Gains(np.array([kp, kp, 0.5 * kp]), np.array([kd, 0.0, kd]))
     got = coupled.sampled_passivity_batch(batch, gb, ctl)[0]
     for i in range(3):
-        one = coupled.sampled_passivity(Plant(M, B, K, 1350.0, 0.25),
-                                        model.Gains(gb.K_p[i], gb.K_d[i]), ctl)[0]
+        one = passivity(Plant(M, B, K, 1350.0, 0.25), model.Gains(gb.K_p[i], gb.K_d[i]),
+                        ctl)[0]
         assert float(got[i]) == pytest.approx(float(one), rel=1e-10)

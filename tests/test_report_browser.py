@@ -13,8 +13,6 @@ import csv
 import math
 import os
 import shutil
-import subprocess
-import sys
 import time
 import tomllib
 from pathlib import Path
@@ -227,13 +225,12 @@ def test_report_in_browser(browser, study, tmp_path):
     assert (gains["K_p"], gains["K_d_s"]) == (float(first["K_p"]), float(first["K_d_s"]))
     if study in ("robinson1999", "rotary-sea"):  # ...and runs through the simulator (one
         # linear, one rotary; the others read the same keys)
+        from sea_opt.cli import main
+
         out = tmp_path / "traj.csv"
-        env = {**os.environ, "PYTHONPATH": str(ROOT)}
-        p = subprocess.run([sys.executable, "-m", "sea_opt.cli", "simulate", "--design",
-                            str(design), "--scenario", "step", "--amplitude-N", "1",
-                            "--duration-s", "0.05", "--out", str(out), "--quiet"],
-                           capture_output=True, text=True, env=env, timeout=300)
-        assert p.returncode == 0, p.stderr
+        assert main(["simulate", "--design", str(design), "--scenario", "step",
+                     "--amplitude-N", "1", "--duration-s", "0.05", "--out", str(out),
+                     "--quiet"]) == 0
         assert out.stat().st_size > 0
 
     errors = [e for e in d.get_log("browser") if e["level"] == "SEVERE"]

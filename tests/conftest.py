@@ -19,9 +19,11 @@ def rng():
     return np.random.default_rng(20261213)
 
 
-SLOW_FILES = ("test_refine_study.py", "test_refine.py", "test_rollout_drivetrain.py",
-              "test_report_browser.py", "test_verify.py", "test_sweep_devices.py",
-              "test_rollout.py", "test_identify.py", "test_confirm.py", "test_coupled.py")
+SLOW_FILES = ("test_report_browser.py", "test_refine_study.py", "test_refine.py",
+              "test_rollout_drivetrain.py", "test_identify_real.py", "test_identify.py",
+              "test_verify.py", "test_sweep_devices.py", "test_rollout.py", "test_coupled.py",
+              "test_spring_rollout.py", "test_rollout_load.py", "test_confirm.py",
+              "test_verify_drivetrain.py")
 """The files that take longest (pytest --durations on a 2-core machine), slowest first."""
 
 

@@ -18,9 +18,10 @@ from .test_study_config import BASE, run_bad
 VERIFY = "[verify]\nsample_rate_hz = 1000\ndelay_samples = 1\nquantization_N = 2.5\n" \
          "stiction_N = 40\ncoulomb_N = 30\n"
 # 500 Hz with one sample of delay: the stiffer springs' sampled loops go unstable; seeded
-# sensor noise on. The study-level tests share it (and so their compiled rollouts).
+# sensor noise on, two confirmation runs per design. The study-level tests share it (and so
+# their compiled rollouts).
 VERIFY_500 = VERIFY.replace("sample_rate_hz = 1000", "sample_rate_hz = 500") \
-    + "noise_std_N = 0.5\n"
+    + "noise_std_N = 0.5\nreference_runs = 2\n"
 # Exact-regime settings: a fast controller, no sensor effects; friction set per test.
 FAST = "[verify]\nsample_rate_hz = 20000\nsubsteps = 1\nsine_amplitude_N = 1\n" \
        "step_amplitude_N = 1\nimpedance_amplitude_mm = 1e-4\nstiction_N = 0\n"

@@ -53,6 +53,11 @@ SETTINGS = refine.RefineSettings(scalarizations=8, focus_scalarizations=16, roun
                                   densify=4)
 
 
+EPS = 1e-6
+CENTRAL_STEPS = jnp.asarray(np.concatenate([np.eye(3), -np.eye(3)]) * EPS)
+"""The points of central differences in the unit box: +EPS e_j (rows 0-2), then −EPS e_j."""
+
+
 @pytest.fixture(scope="module")
 def tiny(tmp_path_factory):
     p = tmp_path_factory.mktemp("refine") / "study.toml"
@@ -73,8 +78,7 @@ def test_gradient_matches_central_differences(tiny):
         # stiction, proportional and derivative gain)
         return jnp.concatenate([f, g[jnp.array([0, 1, 8, 9])]])
 
-    eps = 1e-6
-    steps = jnp.asarray(np.concatenate([np.eye(3), -np.eye(3)]) * eps)  # +h e_j, then −h e_j
+    eps, steps = EPS, CENTRAL_STEPS
 
     def derivatives(y, ic):
         # forward and reverse mode, and the outputs at y ± h e_j (central differences)
@@ -448,8 +452,7 @@ def test_sampled_loop_margin_gradient_and_refinement(tmp_path):
 
     Y = jnp.asarray([[0.4, 0.3, 0.2], [0.6, 0.9, 0.7], [0.8, 0.5, 0.5]])
     C = jnp.asarray([0, 1, 0])
-    eps = 1e-6
-    steps = jnp.asarray(np.concatenate([np.eye(3), -np.eye(3)]) * eps)  # +h e_j, then −h e_j
+    eps, steps = EPS, CENTRAL_STEPS
 
     def derivatives(y, ic):
         # reverse and forward mode, and the forward value at y ± h e_j: one compiled program

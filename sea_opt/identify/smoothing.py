@@ -3,7 +3,9 @@
 Each output sample is the value (or a derivative) at that sample of the least-squares
 polynomial through the `window` samples centred on it; within half a window of either end
 the polynomial through the first (last) `window` samples is used instead, so the output has
-the input's length and no padding enters it.
+the input's length and no padding enters it. (scipy.signal.savgol_filter computes the same,
+tests/test_identify_convex.py holds it to that; importing scipy.signal would add about 0.85 s to
+every `sea-opt fit`.)
 """
 
 from __future__ import annotations

@@ -225,6 +225,9 @@ class VerifyResult:
     screen_band_holds: bool | None = None
     """False where a confirmed margin shows the screen's error reaching verify.screen_band
     (sea_opt.confirm.Confirmation.state)."""
+    screened: bool = True
+    """False: no float32 screen ran (at most verify.screen_above_designs designs), every
+    scenario of every design is confirmed."""
 
     def lookup(self, index: np.ndarray) -> np.ndarray:
         """Rows of `index` in this result (−1 where a design was not verified)."""
@@ -310,12 +313,13 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
             radius.append(np.asarray(_radius(p, g, controller))[:m])
     names = tuple(vs.scenarios if scenarios is None else scenarios)
     if compile_only:
-        for name in names:
-            for _m, p, g, k, dt in batches[:1]:
-                _rollouts.lower(p, g, k, vs.seed, _scenario(vs, name), controller,
-                                _friction(vs, name), sensor, limits,
-                                keep_trajectory=keep_trajectory or trajectory_program,
-                                drivetrain=dt).compile()
+        def compile_one(name):
+            _m, p, g, k, dt = batches[0]
+            _rollouts.lower(p, g, k, vs.seed, _scenario(vs, name), controller,
+                            _friction(vs, name), sensor, limits,
+                            keep_trajectory=keep_trajectory or trajectory_program,
+                            drivetrain=dt).compile()
+        list(ordered_map(compile_one, names if batches else ()))  # on every core
         return None
 
     def job(item):  # one (scenario, batch): independent of every other, run on any thread
@@ -506,12 +510,15 @@ def compile_ahead(vs: VerifySettings) -> None:
         pairs = np.asarray(vs.drivetrain.backlash_by_combo).size
         cols.update(verify_drivetrain.columns(vs.drivetrain, np.full(pairs, np.inf),
                                               np.zeros(n, np.int64)))
+    radius = Background(lambda: _radius.lower(*_linear_loop(cols, np.arange(RADIUS_BATCH)),
+                                              vs.controller).compile(),
+                        "sea-opt-compile-radius")
     rollout_columns(vs, cols, np.zeros(n, np.uint32), controller=ctl, dtype=np.float64,
                     sensor=sensor, batch=confirm.confirmation_batch(vs), with_radius=False,
                     trajectory_program=True, compile_only=True)
-    _radius.lower(*_linear_loop(cols, np.arange(RADIUS_BATCH)), vs.controller).compile()
     sampled_passivity_batch.lower(*_linear_loop(cols, np.arange(PASSIVITY_BATCH)),
                                   vs.controller).compile()
+    radius.join()
 
 
 RADIUS_BATCH = 1024
@@ -533,25 +540,31 @@ def sampled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> np.ndarra
 
 def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,
                        front_rows=None, progress=None, after_screen=None,
-                       screen: bool = True) -> dict:
+                       screen: bool | None = None) -> dict:
     """Screen designs (float32, vs.controller.substeps), confirm the scenarios near or past a
     limit or ordering the front (sea_opt.confirm), then every scenario of
     `front_rows(G, metrics, passed)` (rows the merged result gives) until those hold
     confirmed scenarios only. after_screen: called once the screen is done (or None).
     screen=False: no screen (every value NaN, so every scenario of every design is
-    confirmed), for a few designs that are all confirmed anyway.
+    confirmed), for designs that are all confirmed anyway; None (default): a screen only
+    when there are more than vs.screen_above_designs designs (fewer take at most one
+    confirmation batch per scenario, cheaper than compiling the screen's programs).
 
-    Returns sea_opt.confirm.Confirmation.state() plus "radius" and "timings"."""
+    Returns sea_opt.confirm.Confirmation.state() plus "radius", "screened" and "timings"."""
     import time
 
     t0 = time.perf_counter()
-    # The confirmation's programs compile on another core while the screen runs.
+    if screen is None:
+        screen = keys.size > vs.screen_above_designs
+    # The confirmation's programs compile on another core while the screen runs (without a
+    # screen: while the spectral radii are computed).
     ahead = Background(lambda: compile_ahead(vs) if keys.size else None,
                        "sea-opt-compile-ahead")
     cols = with_coupled_radius(vs, cols)
     if screen:
         roll, _, _ = rollout_columns(vs, cols, keys, progress=progress, with_radius=False)
-    else:
+    else:  # nothing to overlap the compilation with: wait for it (not compile twice)
+        ahead.join()
         roll = {name: _unscreened(keys.size) for name in vs.scenarios}
     radius = sampled_radius(vs, cols)
     t1 = time.perf_counter()
@@ -592,6 +605,7 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
     state["timings"] = {"verify_screen_s": t1 - t0, "verify_confirm_s": t2 - t1,
                         "verify_passivity_s": time.perf_counter() - t2}
     state["radius"] = radius
+    state["screened"] = bool(screen)
     return state
 
 
@@ -635,6 +649,7 @@ def verify(s, vs: VerifySettings, feasible_index: np.ndarray | None,
                         screen_error_max=st["screen_error_max"],
                         confirmed_by_scenario=st["confirmed_by_scenario"],
                         screen_band_holds=st["screen_band_holds"],
+                        screened=st["screened"],
                         timings={"verify_select_s": t1 - t0, "verify_rollouts_s": t2 - t1,
                                  **st["timings"]})
 

@@ -68,6 +68,10 @@ class VerifySettings:
     """Confirmation runs per design (sensor quantizer phase and noise drawn per run)."""
     screen_band: float = 0.5
     """A screened margin above −screen_band sends the design to confirmation."""
+    screen_above_designs: int = 64
+    """The float32 screen runs only when more designs than this are verified; at most this
+    many are confirmed in float64 outright, every scenario of every design (default: one
+    confirmation batch, sea_opt.confirm.BATCH_DESIGNS)."""
     motor_envelope: str = "four_quadrant"
     """sea_opt.rollout.Limits.motor_envelope of every rollout."""
     load: object = None
@@ -91,6 +95,7 @@ class VerifySettings:
                 "derivative_cutoff_hz": c.derivative_cutoff_hz, "substeps": c.substeps,
                 "reference_substeps": self.reference_substeps,
                 "reference_runs": self.reference_runs, "screen_band": self.screen_band,
+                "screen_above_designs": self.screen_above_designs,
                 "motor_envelope": self.motor_envelope,
                 "stiction": float(f.stiction_N), "coulomb": float(f.coulomb_N),
                 "noise_std": se.noise_std_N, "quantization": se.quantization_N,
@@ -193,7 +198,8 @@ def settings(c: dict, path, rotary: bool, req: model.Requirements, lim) -> Verif
         static_error_max=float(lim.stiction_error_max), impedance_max=float(lim.impedance_max),
         spring_travel=float(lim.travel), objectives=tuple(v["objectives"]),
         reference_substeps=v["reference_substeps"], reference_runs=v["reference_runs"],
-        screen_band=float(v["screen_band"]), motor_envelope=v["motor_envelope"],
+        screen_band=float(v["screen_band"]),
+        screen_above_designs=v["screen_above_designs"], motor_envelope=v["motor_envelope"],
         load=_load_range(c, rotary))
 
 

@@ -102,21 +102,31 @@ def _confirmation_summary(vr: VerifyResult) -> dict:
     vs = vr.settings
     if vr.confirmed is None:
         return {}
+    if not vr.screened:
+        return {
+            "confirmed": int(vr.confirmed.sum()), "screened_only": 0,
+            "confirmed_by_scenario": vr.confirmed_by_scenario or {},
+            **_marginal_counts(vr),
+            "screened": False, "screen_margin_error_max": None, "screen_band": vs.screen_band,
+            "screen_band_holds": None,
+            "note": (f"no float32 screen: {vr.index.size} designs, at most "
+                     f"verify.screen_above_designs = {vs.screen_above_designs}; every "
+                     "scenario of every design rerun in float64 "
+                     f"({vs.reference_substeps} sub-steps per period, mean of "
+                     f"{vs.reference_runs} runs over the sensor quantizer phase and noise); "
+                     "marginal: a margin within two standard errors of 0"),
+        }
     err = {n: float(x) for n, x in zip(vr.constraint_names, vr.screen_error_max, strict=True)}
     holds = vr.screen_band_holds
     if holds is None:
         holds = all(x < vs.screen_band for n, x in err.items() if n not in confirm.EXACT_MARGINS)
     holds = holds or int((~vr.confirmed).sum()) == 0
     bad = [n for n, x in err.items() if n not in confirm.EXACT_MARGINS and not x < vs.screen_band]
-    marg = vr.marginal.any(axis=1) if vr.marginal is not None else np.zeros(vr.index.size, bool)
     return {
         "confirmed": int(vr.confirmed.sum()), "screened_only": int((~vr.confirmed).sum()),
         "confirmed_by_scenario": vr.confirmed_by_scenario or {},
-        "marginal": int(marg.sum()),
-        "marginal_passed": int((marg & vr.passed).sum()),
-        "marginal_by_margin": {n: int(vr.marginal[:, j].sum())
-                               for j, n in enumerate(vr.constraint_names)
-                               if vr.marginal is not None and vr.marginal[:, j].any()},
+        **_marginal_counts(vr),
+        "screened": True,
         "screen_margin_error_max": err,
         "screen_band": vs.screen_band,
         "screen_band_holds": bool(holds),
@@ -134,3 +144,13 @@ def _confirmation_summary(vr: VerifyResult) -> dict:
                     + "): such a scenario is confirmed for every design the exact radius "
                     "does not reject")),
     }
+
+
+def _marginal_counts(vr: VerifyResult) -> dict:
+    """Designs with a confirmed margin within two standard errors of 0: all, passing, per
+    margin."""
+    marg = vr.marginal.any(axis=1) if vr.marginal is not None else np.zeros(vr.index.size, bool)
+    return {"marginal": int(marg.sum()), "marginal_passed": int((marg & vr.passed).sum()),
+            "marginal_by_margin": {n: int(vr.marginal[:, j].sum())
+                                   for j, n in enumerate(vr.constraint_names)
+                                   if vr.marginal is not None and vr.marginal[:, j].any()}}

@@ -31,7 +31,9 @@ def near_limit(tmp_path_factory):
     keys = idx.astype(np.uint32)
     st = verify.screen_and_confirm(s.verify, cols, keys)
     limit = float(np.median(st["met"]["static_error"]))
-    vs = dataclasses.replace(s.verify, static_error_max=limit, screen_band=0.5)
+    # screen_above_designs=0: six designs screened (by default so few are all confirmed)
+    vs = dataclasses.replace(s.verify, static_error_max=limit, screen_band=0.5,
+                             screen_above_designs=0)
     return s, vs, cols, keys
 
 

@@ -27,14 +27,16 @@ def verify_designs(s, vs, combo: np.ndarray, values: np.ndarray):
     n = int(combo.size)
     cols = verify_stage.plant_columns(s, combo, values[:, 0], values[:, 1], values[:, 2])
     keys = (ds.size + np.arange(n, dtype=np.int64)).astype(np.uint32)
-    st = verify_stage.screen_and_confirm(vs, cols, keys,
+    # Every row is written, so every scenario of every row is confirmed: no screen.
+    st = verify_stage.screen_and_confirm(vs, cols, keys, screen=False,
                                          front_rows=lambda G, met, passed: np.arange(n))
     G = st["G"]
     return verify_stage.VerifyResult(
         mode="refined", index=np.arange(n, dtype=np.int64), metrics=st["met"], margins=G,
         constraint_names=vs.constraint_names, passed=np.all(G <= 0, axis=1), settings=vs,
         timings={"refine_verify_s": time.perf_counter() - t0}, confirmed=st["confirmed"],
-        marginal=st["marginal"], screen_error_max=st["screen_error_max"], noise_keys=keys)
+        marginal=st["marginal"], screen_error_max=st["screen_error_max"], noise_keys=keys,
+        screened=False)
 
 
 def verify_rows(vr, rows: np.ndarray):

@@ -80,6 +80,10 @@ def verify_keys(rotary: bool) -> dict[str, Key]:
                            "a screened margin not more than screen_band inside its limit "
                            "(value above (1 - band) x limit, or past it) sends that "
                            "scenario of the design to confirmation"),
+        "screen_above_designs": Key((int,), 64, lambda v: v >= 0, "a whole number >= 0",
+                                    "the float32 screen runs only when more designs than "
+                                    "this are verified; fewer are all confirmed in float64 "
+                                    "(every scenario of every design)"),
         f"noise_std_{f}": Key(NUM, 0.0, non_negative, "a non-negative number",
                               f"force sensor noise standard deviation [{f}]"),
         f"quantization_{f}": Key(NUM, 0.0, non_negative, "a non-negative number",

@@ -51,7 +51,7 @@ actuator + load), in float64 for every design: the same at any sub-step, never c
 BATCH_DESIGNS = 64
 """Designs per batch of the confirmation (× reference_runs runs): every batch has this fixed
 shape, so a design's confirmed numbers are bitwise the same whichever designs share its
-batch, and one compiled program per scenario serves every confirmation round and the
+batch, and one compiled program (every scenario's) serves every confirmation round and the
 figures' trajectories (sea_opt.verify_trajectories)."""
 
 

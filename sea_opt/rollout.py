@@ -119,6 +119,13 @@ def _window(scenario: Scenario, controller: Controller, dtype) -> tuple[int, Arr
     """
     n = controller.steps(scenario.horizon_s)
     f_s = controller.sample_rate_hz
+    if scenario.combined:  # the window of the scenario it stands for, from its data
+        own = jnp.asarray(scenario.steps, jnp.int32)
+        f = jnp.asarray(scenario.frequency_hz, dtype)
+        periods = jnp.maximum(jnp.floor(scenario.window_s * f + 1e-9), 1.0)
+        length = jnp.clip(jnp.round(periods / f * f_s), 1, own).astype(jnp.int32)
+        return n, jnp.where(scenario.periodic_row, own - length,
+                            jnp.asarray(scenario.first_window_step, jnp.int32))
     if scenario.periodic:
         f = jnp.asarray(scenario.frequency_hz, dtype)
         periods = jnp.maximum(jnp.floor((scenario.horizon_s - scenario.settle_s) * f + 1e-9), 1.0)
@@ -149,7 +156,10 @@ class _Kernel(LoadCouplingSteps):
         tau = controller.filter_time_constant_s
         self.d = controller.delay_samples
         self.n_steps, self.k_win = _window(scenario, controller, dtype)
-        self.n_win = (self.n_steps - self.k_win).astype(dtype)
+        # A Combined scenario runs its own `steps` periods, then stands still to n_steps.
+        self.n_own = jnp.asarray(scenario.steps, jnp.int32) if scenario.combined else None
+        self.n_win = ((self.n_steps if self.n_own is None else self.n_own)
+                      - self.k_win).astype(dtype)
         self.moves_load = scenario.moves_load
         self.coupled = scenario.couples_load
         self.omega_ref = scenario.reference_frequency if scenario.periodic else None
@@ -417,6 +427,20 @@ class _Kernel(LoadCouplingSteps):
         return x, v, hit, None, None
 
     def step(self, carry, _):
+        if self.n_own is None:
+            return self._step(carry)
+
+        def still(carry):  # past the scenario's own horizon: nothing moves
+            rec = None
+            if self.keep_trajectory:
+                zero = jnp.zeros((), self.dtype)
+                rec = Trajectory(*([zero] * len(dataclasses.fields(Trajectory))))
+            return (carry[0] + 1, *carry[1:]), rec
+
+        # k is the same for every candidate: a real branch under vmap
+        return jax.lax.cond(carry[0] < self.n_own, self._step, still, carry)
+
+    def _step(self, carry):
         k, state, pair, e_prev, deriv, buf, acc = carry
         x, v, hit, xl_state, vl_state = self.unpack(state)
         t = k.astype(self.dtype) * self.c(self.T)
@@ -468,22 +492,30 @@ class _Kernel(LoadCouplingSteps):
          _, t10, t90, y_max, t_out, sat_ratio_win) = acc
         nan = c(jnp.nan)
         inf = c(jnp.inf)
+        sc = self.scenario
         if self.omega_ref is not None:
             a_s = 2.0 * proj_s / self.n_win
             a_c = 2.0 * proj_c / self.n_win
             amplitude = jnp.sqrt(a_s * a_s + a_c * a_c)
             phase = jnp.arctan2(a_c, a_s)
+            if sc.combined:
+                amplitude = jnp.where(sc.periodic_row, amplitude, nan)
+                phase = jnp.where(sc.periodic_row, phase, nan)
         else:
             amplitude, phase = nan, nan
         if self.level is not None:
             rise = t90 - t10
             overshoot = jnp.maximum(y_max - 1.0, 0.0)
-            last_t = c((n_steps - 1) * T)
+            last_t = c(sc.last_t_s) if sc.combined else c((n_steps - 1) * T)
             settling = jnp.where(t_out >= last_t, inf,
                                  jnp.maximum(t_out + c(T) - c(self.step_start), 0.0))
+            if sc.combined:
+                rise, overshoot, settling = (jnp.where(sc.step_row, m, nan)
+                                             for m in (rise, overshoot, settling))
         else:
             rise, overshoot, settling = nan, nan, nan
-        x_l_end = xl_state if self.coupled else self.scenario.signals(c(n_steps * T))[1]
+        end_t = c(sc.end_t_s) if sc.combined else c(n_steps * T)
+        x_l_end = xl_state if self.coupled else self.scenario.signals(end_t)[1]
         final_force = self.spring_force(x - x_l_end)
 
         flags = model.input_flags(plant, gains)

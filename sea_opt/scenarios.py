@@ -117,6 +117,8 @@ class _Base:
     couples_load: ClassVar[bool] = False
     """A load mass (Load) is a state of the plant; `signals` then gives x_l = v_l = 0 and
     the load's motion is the rollout's."""
+    combined: ClassVar[bool] = False
+    """A `Combined` scenario: its own length (`steps`) and window are data."""
 
 
 @_register
@@ -380,7 +382,92 @@ def _check_periods(owner: str, s: Sine | LoadMotion) -> None:
                          f"frequency_hz ({s.frequency_hz})")
 
 
-Scenario = Step | Ramp | Sine | Chirp | Recorded | LoadMotion | LoadRelease | WallImpact
+@_register
+@dataclass(frozen=True)
+class Combined(_Base):
+    """One of Step, Ramp, Sine or LoadMotion (`Combined.of`) with every number as data, run
+    over a longer horizon: F_d = step_N [t ≥ start_s] + rate_N_per_s · t + sine_N
+    sin(2π sine_hz t), x_l = load_m sin(2π load_hz t), the unused terms zero. The rollout
+    runs `steps` control periods (the scenario's own) and stands still to horizon_s, so every
+    scenario of a [verify] stage shares one compiled program (sea_opt.verify) and its numbers
+    are the scenario's own (the zero terms add exactly nothing)."""
+
+    step_N: float
+    start_s: float
+    rate_N_per_s: float
+    sine_N: float
+    sine_hz: float
+    load_m: float
+    load_hz: float
+    frequency_hz: float
+    """The reference frequency of the window metrics [Hz] (1 where there is none)."""
+    periodic_row: bool
+    step_row: bool
+    steps: int
+    """Control periods of the scenario's own horizon."""
+    window_s: float
+    """The scenario's horizon minus its settle time [s]."""
+    first_window_step: int
+    """First step of the window of a scenario that is not periodic."""
+    last_t_s: float
+    end_t_s: float
+    horizon_s: float
+    settle_s: float = 0.0
+
+    moves_load: ClassVar[bool] = True
+    periodic: ClassVar[bool] = True
+    has_step: ClassVar[bool] = True
+    combined: ClassVar[bool] = True
+
+    @classmethod
+    def of(cls, scenario: Step | Ramp | Sine | LoadMotion, horizon_s: float,
+           sample_rate_hz: float) -> Combined:
+        """`scenario` run inside a horizon of horizon_s [s] (at least its own) at a control
+        rate of sample_rate_hz [Hz]."""
+        n = max(1, int(round(scenario.horizon_s * sample_rate_hz)))
+        T = 1.0 / sample_rate_hz
+        kw = {"step_N": 0.0, "start_s": 0.0, "rate_N_per_s": 0.0, "sine_N": 0.0,
+              "sine_hz": 0.0, "load_m": 0.0, "load_hz": 0.0, "frequency_hz": 1.0,
+              "periodic_row": scenario.periodic, "step_row": scenario.has_step}
+        if isinstance(scenario, Step):
+            kw.update(step_N=scenario.amplitude_N, start_s=scenario.start_s)
+        elif isinstance(scenario, Ramp):
+            kw.update(rate_N_per_s=scenario.rate_N_per_s)
+        elif isinstance(scenario, Sine):
+            kw.update(sine_N=scenario.amplitude_N, sine_hz=scenario.frequency_hz,
+                      frequency_hz=scenario.frequency_hz)
+        elif isinstance(scenario, LoadMotion):
+            kw.update(load_m=scenario.amplitude_m, load_hz=scenario.frequency_hz,
+                      frequency_hz=scenario.frequency_hz)
+        else:
+            raise TypeError(f"Combined.of takes Step, Ramp, Sine or LoadMotion, not "
+                            f"{type(scenario).__name__}")
+        if horizon_s < scenario.horizon_s:
+            raise ValueError(f"Combined.of: horizon_s ({horizon_s}) is shorter than the "
+                             f"scenario's ({scenario.horizon_s})")
+        start = int(math.ceil(scenario.settle_s * sample_rate_hz - 1e-9))
+        return cls(**kw, steps=n, window_s=scenario.horizon_s - scenario.settle_s,
+                   first_window_step=min(start, n - 1), last_t_s=(n - 1) * T, end_t_s=n * T,
+                   horizon_s=horizon_s)
+
+    @property
+    def reference_frequency(self):
+        return TWO_PI * self.frequency_hz
+
+    @property
+    def step_level(self):
+        return self.step_N
+
+    def signals(self, t: Array) -> tuple[Array, Array, Array]:
+        zero = jnp.zeros_like(t)
+        f = jnp.where(t >= self.start_s, jnp.asarray(self.step_N, t.dtype), zero)
+        f = f + self.rate_N_per_s * t + self.sine_N * jnp.sin(TWO_PI * self.sine_hz * t)
+        w = TWO_PI * self.load_hz
+        return f, self.load_m * jnp.sin(w * t), self.load_m * w * jnp.cos(w * t)
+
+
+Scenario = (Step | Ramp | Sine | Chirp | Recorded | LoadMotion | LoadRelease | WallImpact
+            | Combined)
 
 
 def make_scenario(kind: str, **params) -> Scenario:

@@ -4,9 +4,10 @@ The closed forms (sea_opt.model, sea_opt.constraints) pick the feasible set and 
 front; this stage asks whether those designs survive what the closed forms leave out: motor
 saturation (eq 12), stiction and Coulomb friction, a sampled controller with delay, sensor
 noise and quantization, the spring's hard stop. It runs the study's `[verify]` scenarios with
-sea_opt.rollout (one candidate per kernel, `jax.vmap` over designs, `jit` once per scenario,
-fixed-size padded batches) and turns the rollout metrics into named margins g ≤ 0, like the
-closed-form constraints:
+sea_opt.rollout (one candidate per kernel, `jax.vmap` over designs, fixed-size padded
+batches; every scenario as a sea_opt.scenarios.Combined in the longest horizon, so one
+compiled program per precision serves all of them) and turns the rollout metrics into named
+margins g ≤ 0, like the closed-form constraints:
 
 - rollout_sampled_stability: spectral radius of the sampled linear loop − 1 (+inf where a
   rollout diverged);
@@ -57,6 +58,7 @@ from .rollout import (
     rollout_one,
     sampled_spectral_radius_one,
 )
+from .scenarios import Combined
 from .verify_settings import (  # noqa: F401  (re-exported: the stage's settings)
     CONSTRAINTS_BY_SCENARIO,
     METRIC_COLUMNS,
@@ -185,9 +187,18 @@ def _plants(s, index: np.ndarray) -> dict[str, np.ndarray]:
     return plant_columns(s, ic, ds.k_s[ik], ds.g1[i1], ds.g2[i2])
 
 
-def _scenario(vs: VerifySettings, name: str):
+def _own_scenario(vs: VerifySettings, name: str):
     return {"step": vs.step, "sine": vs.sine, "impedance": vs.impedance,
             "stiction": vs.stiction}[name]
+
+
+def _scenario(vs: VerifySettings, name: str) -> Combined:
+    """Scenario `name` as the stage runs it: a Combined scenario in the longest horizon of
+    vs.scenarios, so every scenario of a precision shares one compiled program (its numbers
+    are the scenario's own; its trajectory is cut to its own length by rollout_columns)."""
+    horizon = max(_own_scenario(vs, sc).horizon_s for sc in vs.scenarios)
+    return Combined.of(_own_scenario(vs, name), max(horizon, _own_scenario(vs, name).horizon_s),
+                       vs.controller.sample_rate_hz)
 
 
 def _friction(vs: VerifySettings, name: str) -> Friction:
@@ -277,7 +288,7 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
     settings' own; with_radius=False skips the spectral radius (returned empty).
     trajectory_program: run the program that also records trajectories even when they are
     not kept (the same metrics, bit for bit): the float64 confirmation and
-    sea_opt.verify_trajectories then share one compiled program per scenario.
+    sea_opt.verify_trajectories then share one compiled program (every scenario's).
     compile_only: compile the first batch's program of every scenario and run nothing
     (returns None): a later call of the same shapes then only runs.
     progress: a sea_opt.progress.Progress told of each batch (designs x scenarios), or None.
@@ -289,7 +300,7 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
                                                               "V_sat")})
     gains = model.Gains(K_p=np.asarray(cols["K_p"], dtype), K_d=np.asarray(cols["K_d"], dtype))
     n = keys.size
-    # Fixed batch shapes (padded), so one compiled program per scenario serves any number of
+    # Fixed batch shapes (padded), so one compiled program serves any number of
     # designs, in this study and the next (the persistent compilation cache).
     chunk = int(batch) if batch is not None else min(vs.chunk_size, SCREEN_BATCH)
     limits = Limits(saturation=True, spring_travel_m=jnp.asarray(dtype(vs.spring_travel)),
@@ -330,8 +341,10 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
                               drivetrain=dt)
         met = jax.device_get(met)
         part = {f: np.asarray(getattr(met, f))[:m] for f in met.__dataclass_fields__}
-        if keep_trajectory:
-            traj = jax.tree_util.tree_map(lambda x: np.asarray(x)[:m], jax.device_get(traj))
+        if keep_trajectory:  # the scenario's own length
+            own = vs.controller.steps(_own_scenario(vs, name).horizon_s)
+            traj = jax.tree_util.tree_map(lambda x: np.asarray(x)[:m, :own],
+                                          jax.device_get(traj))
         return name, m, part, traj if keep_trajectory else None
 
     done: dict[str, list] = {name: [] for name in names}

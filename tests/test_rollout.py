@@ -383,3 +383,37 @@ def test_polynomial_sincos_matches_numpy():
         w = 2 * np.pi * u.astype(np.float64)
         assert np.max(np.abs(np.asarray(c) - np.cos(w))) < tol
         assert np.max(np.abs(np.asarray(s) - np.sin(w))) < tol
+
+
+def test_combined_scenario_gives_each_scenario_its_own_numbers():
+    """A [verify] stage runs every scenario as sc.Combined in its longest horizon (one
+    compiled program): metrics and trajectory equal the scenario's own rollout. Not bitwise:
+    the unused terms are traced zeros, which changes where the compiler fuses a multiply
+    and an add (one rounding instead of two), so agreement is to float64 rounding amplified
+    along the run (rtol 1e-9: stick-slip and saturation switching are continuous in the
+    state here, no quantizing sensor)."""
+    g = gains_at(30.0, 0.7, n=2)
+    plants = Plant(*(np.array([M, 0.5 * M]) if f == "m_m" else np.full(2, float(getattr(
+        PLANT, f))) for f in ("m_m", "b_m", "k_s", "F_sat", "V_sat")))
+    ctl = ro.Controller(1000.0, 2, delay_samples=1)
+    fric = ro.Friction(coulomb_N=30.0, stiction_N=40.0)
+    own = [sc.Step(750.0, horizon_s=0.05), sc.Ramp(400.0, horizon_s=0.1, settle_s=0.02),
+           sc.Sine(750.0, 20.0, horizon_s=0.1, settle_s=0.05),
+           sc.LoadMotion(1e-3, 20.0, horizon_s=0.1, settle_s=0.05)]
+    for s in own:
+        a, ta = ro.rollout(plants, g, s, ctl, fric, keep_trajectory=True)
+        b, tb = ro.rollout(plants, g, sc.Combined.of(s, 0.1, ctl.sample_rate_hz), ctl, fric,
+                           keep_trajectory=True)
+        n = ta.t.shape[1]
+        assert tb.t.shape[1] == 100 and n == round(s.horizon_s * 1000)
+        for f in ta.__dataclass_fields__:
+            np.testing.assert_allclose(np.asarray(getattr(tb, f))[:, :n],
+                                       np.asarray(getattr(ta, f)), rtol=1e-9, atol=1e-9,
+                                       err_msg=f"{type(s).__name__} trajectory {f}")
+        for f in a.__dataclass_fields__:
+            x, y = np.asarray(getattr(a, f)), np.asarray(getattr(b, f))
+            if x.dtype == bool or f == "status":
+                np.testing.assert_array_equal(y, x, err_msg=f)
+            else:  # NaN where the scenario has no such metric, in both
+                np.testing.assert_allclose(y, x, rtol=1e-9, atol=1e-12,
+                                           err_msg=f"{type(s).__name__} {f}")

@@ -29,6 +29,7 @@ depend on which other designs are verified. Units: SI inside (N, m, s; rotary N 
 
 from __future__ import annotations
 
+import itertools
 import math
 import threading
 from collections.abc import Callable
@@ -330,7 +331,8 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
                             _friction(vs, name), sensor, limits,
                             keep_trajectory=keep_trajectory or trajectory_program,
                             drivetrain=dt).compile()
-        list(ordered_map(compile_one, names if batches else ()))  # on every core
+        if batches and names:  # one program for every scenario (Combined)
+            compile_one(names[0])
         return None
 
     def job(item):  # one (scenario, batch): independent of every other, run on any thread
@@ -348,8 +350,11 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
         return name, m, part, traj if keep_trajectory else None
 
     done: dict[str, list] = {name: [] for name in names}
-    # batch-major order: the threads start on different scenarios' programs
-    for name, m, part, traj in ordered_map(job, [(nm, b) for b in batches for nm in names]):
+    items = [(nm, b) for b in batches for nm in names]
+    # The first job alone: it compiles (or loads) the one program every job runs, once
+    # (threads starting together would each compile it); the rest on every core.
+    head = [job(items[0])] if items else []
+    for name, m, part, traj in itertools.chain(head, ordered_map(job, items[1:])):
         done[name].append(part)
         if progress is not None:
             progress.update(m)

@@ -248,9 +248,9 @@ class _Kernel(LoadCouplingSteps):
 
     # -- one sub-step h -------------------------------------------------------------------
 
-    def _stop(self, x_new, v_new, x_l1, v_l1, travel):
+    def _stop(self, x_new, v_new, x_l1, v_l1, travel, moves_load):
         """The inelastic hard stop on the deflection x_m − x_l at ±travel."""
-        if self.moves_load:
+        if moves_load:
             defl = x_new - x_l1
             over = jnp.abs(defl) > travel
             x_new = jnp.where(over, x_l1 + jnp.clip(defl, -travel, travel), x_new)
@@ -262,15 +262,16 @@ class _Kernel(LoadCouplingSteps):
             x_new = x_stop
         return x_new, v_new, over
 
-    def substep(self, x, v, cmd, x_l0, x_l1, v_l1):
+    def substep(self, x, v, cmd, x_l0, x_l1, v_l1, moves_load=None):
         """One sub-step h, linear spring: exact linear map, saturation, implicit dry friction,
-        hard stop."""
+        hard stop. moves_load: the load end moves (default the scenario's)."""
+        moves_load = self.moves_load if moves_load is None else moves_load
         at_rest = self.at_rest(v)
         f_m = self.motor_force(v, cmd)
-        u0 = f_m + self.k_s * x_l0 if self.moves_load else f_m
+        u0 = f_m + self.k_s * x_l0 if moves_load else f_m
         x_free = self.p00 * x + self.p01 * v + self.g0x * u0
         v_free = self.p10 * x + self.p11 * v + self.g0v * u0
-        if self.moves_load:
+        if moves_load:
             du = self.k_s * (x_l1 - x_l0)
             x_free = x_free + self.g1x * du
             v_free = v_free + self.g1v * du
@@ -282,12 +283,13 @@ class _Kernel(LoadCouplingSteps):
         v_new = v_free - jnp.clip(v_free, -hold, hold)
         stuck = at_rest & (v_new == 0.0)
         x_new = jnp.where(stuck, x, x_free - self.x_per_v * (v_free - v_new))
-        return self._stop(x_new, v_new, x_l1, v_l1, self.travel)
+        return self._stop(x_new, v_new, x_l1, v_l1, self.travel, moves_load)
 
-    def substep_pieces(self, x, v, cmd, x_l0, x_l1, v_l1):
+    def substep_pieces(self, x, v, cmd, x_l0, x_l1, v_l1, moves_load=None):
         """`substep` with the spring piece that holds the deflection at the sub-step's start
         (its own exact map; a piece change is located at the sub-step boundary, first order
         in h like the friction and saturation switching)."""
+        moves_load = self.moves_load if moves_load is None else moves_load
         at_rest = self.at_rest(v)
         f_m = self.motor_force(v, cmd)
         i = self.seg.index(x - x_l0)
@@ -296,7 +298,7 @@ class _Kernel(LoadCouplingSteps):
         u0 = f_m - self.seg.c[i] + k_i * x_l0
         x_free = phi[0, 0] * x + phi[0, 1] * v + g0[0] * u0
         v_free = phi[1, 0] * x + phi[1, 1] * v + g0[1] * u0
-        if self.moves_load:
+        if moves_load:
             du = k_i * (x_l1 - x_l0)
             x_free = x_free + g1[0] * du
             v_free = v_free + g1[1] * du
@@ -304,7 +306,7 @@ class _Kernel(LoadCouplingSteps):
         v_new = v_free - jnp.clip(v_free, -hold, hold)
         stuck = at_rest & (v_new == 0.0)
         x_new = jnp.where(stuck, x, x_free - g0[0] / g0[1] * (v_free - v_new))
-        return self._stop(x_new, v_new, x_l1, v_l1, self.travel_eff)
+        return self._stop(x_new, v_new, x_l1, v_l1, self.travel_eff, moves_load)
 
     # -- one control period ---------------------------------------------------------------
 
@@ -387,32 +389,41 @@ class _Kernel(LoadCouplingSteps):
     def advance(self, x, v, hit, t, cmd):
         """The plant over one control period (fixed or imposed load): `substeps` sub-steps,
         unrolled up to UNROLL_MAX (a loop beyond: compile time grows with the unrolled
-        length)."""
+        length). A Combined scenario branches on whether its load moves (the same branch
+        for every candidate: a real branch under vmap), so a fixed load costs what it costs
+        in its own scenario."""
+        if self.scenario.combined:
+            return jax.lax.cond(self.scenario.load_m != 0,
+                                lambda: self._advance(x, v, hit, t, cmd, True),
+                                lambda: self._advance(x, v, hit, t, cmd, False))
+        return self._advance(x, v, hit, t, cmd, self.moves_load)
+
+    def _advance(self, x, v, hit, t, cmd, moves_load: bool):
         c, dtype, h, n_sub = self.c, self.dtype, self.h, self.n_sub
         sub = self.substep_pieces if self.pieces else self.substep
         scenario = self.scenario
         x_new, v_new = x, v
         zero = jnp.zeros((), dtype)
         if n_sub <= UNROLL_MAX:
-            if self.moves_load:
+            if moves_load:
                 t_sub = [t + c(j * h) for j in range(n_sub + 1)]
                 loads = [scenario.signals(tj)[1:] for tj in t_sub]
             else:
                 loads = [(zero, zero)] * (n_sub + 1)
             for j in range(n_sub):
                 x_new, v_new, over = sub(x_new, v_new, cmd, loads[j][0], loads[j + 1][0],
-                                         loads[j + 1][1])
+                                         loads[j + 1][1], moves_load)
                 hit = hit | over
             return x_new, v_new, hit
 
         def sub_body(j, state):
             xs, vs_, hs = state
-            if self.moves_load:
+            if moves_load:
                 xl0 = scenario.signals(t + j.astype(dtype) * c(h))[1]
                 xl1, vl1 = scenario.signals(t + (j + 1).astype(dtype) * c(h))[1:]
             else:
                 xl0 = xl1 = vl1 = zero
-            xs, vs_, over = sub(xs, vs_, cmd, xl0, xl1, vl1)
+            xs, vs_, over = sub(xs, vs_, cmd, xl0, xl1, vl1, moves_load)
             return xs, vs_, hs | over
 
         return jax.lax.fori_loop(0, n_sub, sub_body, (x_new, v_new, hit))

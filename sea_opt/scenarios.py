@@ -16,6 +16,8 @@ position x_l [m] and velocity v_l [m/s] through `signals(t)`.
   load-coupled loop's stability seen in the time domain (the force decays or grows).
 - `WallImpact`: a free load mass pushed by a force step amplitude_N onto a wall gap_m away
   (the Load's stiffness and damping, engaged while the mass is past the wall).
+- `Combined`: a Step, Ramp, Sine or LoadMotion with all its numbers as data, inside a longer
+  horizon (`Combined.of`): every scenario of a [verify] stage shares one compiled program.
 
 `settle_s` starts the steady-state window over which the window metrics (RMS and largest
 tracking error, amplitude and phase at the command frequency, saturation ratio) are taken.

@@ -105,6 +105,7 @@ def _confirmation_summary(vr: VerifyResult) -> dict:
     if not vr.screened:
         return {
             "confirmed": int(vr.confirmed.sum()), "screened_only": 0,
+            "not_rolled_out": int((~vr.confirmed).sum()),
             "confirmed_by_scenario": vr.confirmed_by_scenario or {},
             **_marginal_counts(vr),
             "screened": False, "screen_margin_error_max": None, "screen_band": vs.screen_band,
@@ -113,8 +114,10 @@ def _confirmation_summary(vr: VerifyResult) -> dict:
                      f"verify.screen_above_designs = {vs.screen_above_designs}; every "
                      "scenario of every design rerun in float64 "
                      f"({vs.reference_substeps} sub-steps per period, mean of "
-                     f"{vs.reference_runs} runs over the sensor quantizer phase and noise); "
-                     "marginal: a margin within two standard errors of 0"),
+                     f"{vs.reference_runs} runs over the sensor quantizer phase and noise), "
+                     "but not_rolled_out: designs whose exact sampled-loop spectral radius "
+                     "is at least 1, rejected without rollouts; marginal: a margin within two "
+                     "standard errors of 0"),
         }
     err = {n: float(x) for n, x in zip(vr.constraint_names, vr.screen_error_max, strict=True)}
     holds = vr.screen_band_holds

@@ -163,6 +163,16 @@ def test_study_rejects_for_time_domain_reasons_and_is_deterministic(tmp_path):
     assert t["rejected"] == sum(t["rejected_by_reason"].values()) > 0
     assert t["rejected_by_reason"].get("rollout_sampled_stability", 0) > 0
     assert "500 Hz" in t["why"]["rollout_sampled_stability"]
+    # At most verify.screen_above_designs designs: no float32 screen; every design confirmed
+    # but those the exact spectral radius rejects (not rolled out at all), and the summary
+    # reports no screen error it never measured.
+    c = t["confirmation"]
+    assert t["verified"] <= t["settings"]["screen_above_designs"]
+    assert c["screened"] is False and c["screened_only"] == 0
+    assert c["screen_margin_error_max"] is None and c["screen_band_holds"] is None
+    assert c["confirmed"] + c["not_rolled_out"] == t["verified"] and c["confirmed"] > 0
+    assert c["not_rolled_out"] <= t["failing_any_margin"]["rollout_sampled_stability"]
+    assert set(c["confirmed_by_scenario"].values()) == {c["confirmed"]}
     rejected = (tmp_path / "a" / "time_domain_rejected.csv").read_text().splitlines()
     assert len(rejected) == t["closed_form_front_rejected"] + 1
     assert all(",fail: " in r for r in rejected[1:])

@@ -197,9 +197,8 @@ def _scenario(vs: VerifySettings, name: str) -> Combined:
     """Scenario `name` as the stage runs it: a Combined scenario in the longest horizon of
     vs.scenarios, so every scenario of a precision shares one compiled program (its numbers
     are the scenario's own; its trajectory is cut to its own length by rollout_columns)."""
-    horizon = max(_own_scenario(vs, sc).horizon_s for sc in vs.scenarios)
-    return Combined.of(_own_scenario(vs, name), max(horizon, _own_scenario(vs, name).horizon_s),
-                       vs.controller.sample_rate_hz)
+    horizon = max(_own_scenario(vs, sc).horizon_s for sc in {*vs.scenarios, name})
+    return Combined.of(_own_scenario(vs, name), horizon, vs.controller.sample_rate_hz)
 
 
 def _friction(vs: VerifySettings, name: str) -> Friction:
@@ -238,8 +237,8 @@ class VerifyResult:
     """False where a confirmed margin shows the screen's error reaching verify.screen_band
     (sea_opt.confirm.Confirmation.state)."""
     screened: bool = True
-    """False: no float32 screen ran (at most verify.screen_above_designs designs), every
-    scenario of every design is confirmed."""
+    """False: no float32 screen ran (at most verify.screen_above_designs designs): every
+    scenario of every design is confirmed but those the exact spectral radius rejects."""
 
     def lookup(self, index: np.ndarray) -> np.ndarray:
         """Rows of `index` in this result (−1 where a design was not verified)."""
@@ -290,7 +289,7 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
     trajectory_program: run the program that also records trajectories even when they are
     not kept (the same metrics, bit for bit): the float64 confirmation and
     sea_opt.verify_trajectories then share one compiled program (every scenario's).
-    compile_only: compile the first batch's program of every scenario and run nothing
+    compile_only: compile the first batch's program (every scenario's) and run nothing
     (returns None): a later call of the same shapes then only runs.
     progress: a sea_opt.progress.Progress told of each batch (designs x scenarios), or None.
 
@@ -325,14 +324,12 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
             radius.append(np.asarray(_radius(p, g, controller))[:m])
     names = tuple(vs.scenarios if scenarios is None else scenarios)
     if compile_only:
-        def compile_one(name):
+        if batches and names:  # one program serves every scenario (Combined)
             _m, p, g, k, dt = batches[0]
-            _rollouts.lower(p, g, k, vs.seed, _scenario(vs, name), controller,
-                            _friction(vs, name), sensor, limits,
+            _rollouts.lower(p, g, k, vs.seed, _scenario(vs, names[0]), controller,
+                            _friction(vs, names[0]), sensor, limits,
                             keep_trajectory=keep_trajectory or trajectory_program,
                             drivetrain=dt).compile()
-        if batches and names:  # one program for every scenario (Combined)
-            compile_one(names[0])
         return None
 
     def job(item):  # one (scenario, batch): independent of every other, run on any thread
@@ -574,8 +571,7 @@ def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np
     t0 = time.perf_counter()
     if screen is None:
         screen = keys.size > vs.screen_above_designs
-    # The confirmation's programs compile on another core while the screen runs (without a
-    # screen: while the spectral radii are computed).
+    # The confirmation's programs compile on another core while the screen runs.
     ahead = Background(lambda: compile_ahead(vs) if keys.size else None,
                        "sea-opt-compile-ahead")
     cols = with_coupled_radius(vs, cols)

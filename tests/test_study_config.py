@@ -61,6 +61,10 @@ def run_bad(tmp_path, capsys, text, *extra):
      "objectives.names"),
     (('motors = ["kollmorgen-tbm-6025-a"]', 'motors = ["no-such-motor"]'), "parts.motors"),
     (("[outputs]", "[output]"), "[output]"),
+    (("[outputs]", "[verify]\nscreen_above_designs = -1\n\n[outputs]"),
+     "verify.screen_above_designs"),
+    (("[outputs]", "[verify]\nscreen_above_designs = 2.5\n\n[outputs]"),
+     "verify.screen_above_designs"),
 ])
 def test_bad_config_names_the_key(tmp_path, capsys, edit, needle):
     err = run_bad(tmp_path, capsys, BASE.replace(*edit))

@@ -341,7 +341,7 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
         met = jax.device_get(met)
         part = {f: np.asarray(getattr(met, f))[:m] for f in met.__dataclass_fields__}
         if keep_trajectory:  # the scenario's own length
-            own = vs.controller.steps(_own_scenario(vs, name).horizon_s)
+            own = _scenario(vs, name).steps
             traj = jax.tree_util.tree_map(lambda x: np.asarray(x)[:m, :own],
                                           jax.device_get(traj))
         return name, m, part, traj if keep_trajectory else None

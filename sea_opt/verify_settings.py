@@ -70,8 +70,9 @@ class VerifySettings:
     """A screened margin above −screen_band sends the design to confirmation."""
     screen_above_designs: int = 64
     """The float32 screen runs only when more designs than this are verified; at most this
-    many are confirmed in float64 outright, every scenario of every design (default: one
-    confirmation batch, sea_opt.confirm.BATCH_DESIGNS)."""
+    many are confirmed in float64 outright, every scenario of every design but those whose
+    exact spectral radius is at least 1 (default: one confirmation batch,
+    sea_opt.confirm.BATCH_DESIGNS)."""
     motor_envelope: str = "four_quadrant"
     """sea_opt.rollout.Limits.motor_envelope of every rollout."""
     load: object = None

@@ -36,7 +36,7 @@ def verify_designs(s, vs, combo: np.ndarray, values: np.ndarray):
         constraint_names=vs.constraint_names, passed=np.all(G <= 0, axis=1), settings=vs,
         timings={"refine_verify_s": time.perf_counter() - t0}, confirmed=st["confirmed"],
         marginal=st["marginal"], screen_error_max=st["screen_error_max"], noise_keys=keys,
-        screened=False)
+        screened=st["screened"])
 
 
 def verify_rows(vr, rows: np.ndarray):

@@ -271,11 +271,17 @@ def design_names(s, chosen) -> list[str]:
             for q, lab in enumerate(chosen.labels)]
 
 
+def _now(fn, *args, **kwargs) -> None:
+    fn(*args, **kwargs)
+
+
 def draw_all(out: Path, s, res, intervals, chosen, curves, front_f=None,
-             refined_f=None) -> list[str]:
+             refined_f=None, draw=_now) -> list[str]:
     """Every figure of a finished sweep into `out`; returns the file names. `chosen`: a
     sea_opt.study.chosen.ChosenDesigns; `front_f`: the front's grid designs (default: the sweep's
-    front); `refined_f`: with [refine], the merged front's refined designs."""
+    front); `refined_f`: with [refine], the merged front's refined designs; `draw(figure
+    function, *args)`: draws one figure (default: now; sea_opt.plots.drawing.Batch.add queues
+    it for the drawing process)."""
     files = []
     report_page.prepare()  # report.html's plotly bundle packs while the figures draw
     labels = design_names(s, chosen)
@@ -288,10 +294,10 @@ def draw_all(out: Path, s, res, intervals, chosen, curves, front_f=None,
     else:
         size = (f"merged front {front_f.shape[0] + refined_f.shape[0]} "
                 f"({front_f.shape[0]} grid + {refined_f.shape[0]} refined)")
-    pareto_figure(out / "pareto.png", s.objectives, res.sample_f, res.sample_feasible,
-                  front_f, chosen.f, labels, s.rotary,
-                  f"{name}: {res.n} candidates, {res.n_feasible} feasible, {size}",
-                  refined_f=refined_f, requirements=reqs)
+    draw(pareto_figure, out / "pareto.png", s.objectives, res.sample_f, res.sample_feasible,
+         front_f, chosen.f, labels, s.rotary,
+         f"{name}: {res.n} candidates, {res.n_feasible} feasible, {size}",
+         refined_f=refined_f, requirements=reqs)
     files.append("pareto.png")
     if intervals is not None:
         every = _bars(intervals.rows, s)
@@ -306,18 +312,17 @@ def draw_all(out: Path, s, res, intervals, chosen, curves, front_f=None,
                 key = (combo.motor, combo.transmission)
                 if key in keys:  # an off-grid (refined) k_s is marked where it is
                     marks.append((keys.index(key), float(chosen.values[q, 0]), lab))
-        intervals_figure(out / "ks_intervals.png", rows, (float(ds.k_s[0]), float(ds.k_s[-1])),
-                         marks, s.rotary, f"{name}: open k_s intervals per motor and "
-                         "transmission (widest over the gain targets)",
-                         reference=_reference(s), n_empty=n_empty)
+        draw(intervals_figure, out / "ks_intervals.png", rows,
+             (float(ds.k_s[0]), float(ds.k_s[-1])), marks, s.rotary,
+             f"{name}: open k_s intervals per motor and transmission (widest over the gain "
+             "targets)", reference=_reference(s), n_empty=n_empty)
         files.append("ks_intervals.png")
     if curves is not None:
-        bode_figure(out / "bode.png", curves["freq_hz"], curves["gcl"], curves["impedance"],
-                    labels, s.rotary, float(s.req.impedance_band) / (2 * np.pi),
-                    phase_deg=curves.get("gcl_phase_deg"),
-                    impedance_max=float(s.lim.impedance_max))
-        lfb_figure(out / "lfb.png", curves["freq_hz"], curves["lfb_force"], labels,
-                   float(s.req.force_required), float(s.lim.omega_o) / (2 * np.pi), s.rotary)
+        draw(bode_figure, out / "bode.png", curves["freq_hz"], curves["gcl"],
+             curves["impedance"], labels, s.rotary, float(s.req.impedance_band) / (2 * np.pi),
+             phase_deg=curves.get("gcl_phase_deg"), impedance_max=float(s.lim.impedance_max))
+        draw(lfb_figure, out / "lfb.png", curves["freq_hz"], curves["lfb_force"], labels,
+             float(s.req.force_required), float(s.lim.omega_o) / (2 * np.pi), s.rotary)
         files += ["bode.png", "lfb.png"]
     return files
 
@@ -468,12 +473,12 @@ def agreement_figure(path: Path, lfb_cf, lfb_roll, limited, err_cf, err_roll, pa
 
 
 def draw_verify(out: Path, s, vr, cf_front: np.ndarray, labels, chosen_index: np.ndarray,
-                traj: dict, checks=None, note: str | None = None) -> list[str]:
+                traj: dict, checks=None, note: str | None = None, draw=_now) -> list[str]:
     """The time-domain figures of a study (verify_responses.png, verify_vs_closed_form.png):
     `labels` and `chosen_index` name the designs whose trajectories `traj` holds. `checks`:
     per design (identification, failing rollout margins), for designs off the grid (with
     [refine]); None: the grid designs `chosen_index`, looked up in vr. `note`: a line added
-    under the counts (the refined designs' rollouts)."""
+    under the counts (the refined designs' rollouts). `draw`: as in `draw_all`."""
     files = []
     vs = vr.settings
     name = s.config["study"]["name"]
@@ -506,9 +511,8 @@ def draw_verify(out: Path, s, vr, cf_front: np.ndarray, labels, chosen_index: np
                 "impedance_frequency_hz": vs.impedance.frequency_hz,
                 "ramp_rate": vs.stiction.rate_N_per_s, "static_error_max": vs.static_error_max,
                 "impedance_settle_s": vs.impedance.settle_s, "text": text}
-        responses_figure(out / "verify_responses.png", traj, list(labels),
-                         verdicts, s.rotary, info, f"{name}: chosen designs in the time domain "
-                         f"({head})")
+        draw(responses_figure, out / "verify_responses.png", traj, list(labels), verdicts,
+             s.rotary, info, f"{name}: chosen designs in the time domain ({head})")
         files.append("verify_responses.png")
     pos = vr.lookup(cf_front)
     pos = pos[pos >= 0]
@@ -522,13 +526,13 @@ def draw_verify(out: Path, s, vr, cf_front: np.ndarray, labels, chosen_index: np
         what = "verified designs (no front design is stable)"
     if pos.size and "sine" in vs.scenarios and "stiction" in vs.scenarios:
         m = vr.metrics
-        agreement_figure(out / "verify_vs_closed_form.png", m["sine_lfb_closed_form"][pos],
-                         m["sine_held_amplitude"][pos], m["sine_saturation_ratio"][pos] > 1.0,
-                         m["static_error_closed_form"][pos], m["static_error"][pos],
-                         vr.passed[pos], vs.sine.amplitude_N, vs.static_error_max, s.rotary,
-                         vs.sine.frequency_hz,
-                         f"{name}: {what}, {pos.size} with a stable sampled loop"
-                         + (f"\n({n_unstable} unstable front designs not drawn) " if n_unstable
-                            else "\n") + head)
+        draw(agreement_figure, out / "verify_vs_closed_form.png",
+             m["sine_lfb_closed_form"][pos], m["sine_held_amplitude"][pos],
+             m["sine_saturation_ratio"][pos] > 1.0, m["static_error_closed_form"][pos],
+             m["static_error"][pos], vr.passed[pos], vs.sine.amplitude_N,
+             vs.static_error_max, s.rotary, vs.sine.frequency_hz,
+             f"{name}: {what}, {pos.size} with a stable sampled loop"
+             + (f"\n({n_unstable} unstable front designs not drawn) " if n_unstable
+                else "\n") + head)
         files.append("verify_vs_closed_form.png")
     return files

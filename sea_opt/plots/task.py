@@ -103,18 +103,24 @@ def spring_figure(path: Path, sp: dict) -> None:
     plt.close(fig)
 
 
-def draw_all(out: Path, r) -> list[str]:
-    """Draw the task figures of sea_opt.study.task_outputs.TaskResults `r` into `out`."""
+def _now(fn, *args, **kwargs) -> None:
+    fn(*args, **kwargs)
+
+
+def draw_all(out: Path, r, draw=_now) -> list[str]:
+    """Draw the task figures of sea_opt.study.task_outputs.TaskResults `r` into `out`;
+    `draw(figure function, *args)` draws one (default: now; sea_opt.plots.drawing.Batch.add
+    queues it for the drawing process)."""
     files = []
     if r.demand:
-        torque_speed_figure(out / "task_torque_speed.png", r.demand)
+        draw(torque_speed_figure, out / "task_torque_speed.png", r.demand)
         files.append("task_torque_speed.png")
     if r.curves["pairs"]:
         names = [f"{r.pairs[c['pair']]['motor']}, {r.pairs[c['pair']]['transmission']}"
                  for c in r.curves["pairs"]]
-        energy_figure(out / "task_energy_vs_k_s.png", r.curves, r.pairs, names, r.demand)
+        draw(energy_figure, out / "task_energy_vs_k_s.png", r.curves, r.pairs, names, r.demand)
         files.append("task_energy_vs_k_s.png")
     if r.spring is not None and r.spring["nonlinear"].status.startswith("optimal"):
-        spring_figure(out / "task_nonlinear_spring.png", r.spring)
+        draw(spring_figure, out / "task_nonlinear_spring.png", r.spring)
         files.append("task_nonlinear_spring.png")
     return files

@@ -13,6 +13,7 @@ import numpy as np
 from .. import report, verify_trajectories
 from ..plots import study as plots_study
 from ..plots import task as plots_task
+from ..plots.drawing import Batch
 from ..progress import Progress
 from ..report import points as report_points
 from .chosen import ChosenDesigns, choose, grid_design_values
@@ -24,27 +25,35 @@ if TYPE_CHECKING:
 
 def draw(tmp: Path, s: Setup, o: Outcome, task_results, quiet: bool) -> list[str]:
     """Draw every figure into `tmp`, write report_points.json; the figure files (and
-    report.html, built once summary.json is in)."""
+    report.html, built once summary.json is in). The figures are queued to the drawing
+    process (sea_opt.plots.drawing) as soon as their data are ready; this process rolls out
+    the chosen designs' trajectories, writes report_points.json, then draws what is left."""
     drawing = Progress(f"{s.config['study']['name']}: plots", quiet=quiet)
     res, refined = o.res, o.refined
-    if refined is None:
-        plots = plots_study.draw_all(tmp, s, res, o.intervals, o.chosen, o.curves)
-    else:
-        plots = plots_study.draw_all(tmp, s, res, o.intervals, o.chosen, o.curves,
-                                     front_f=refined.grid_f, refined_f=refined.f)
-    if task_results is not None:
-        plots += plots_task.draw_all(tmp, task_results)
-    report_traj = (None, [])
-    if o.vr is not None:
-        verify_plots, report_traj = _time_domain_figures(tmp, s, o)
-        plots += verify_plots
-    report_points.write(tmp, s, res, *report_traj, vs=s.verify if o.vr is not None else None)
+    with Batch() as batch:
+        if refined is None:
+            plots = plots_study.draw_all(tmp, s, res, o.intervals, o.chosen, o.curves,
+                                         draw=batch.add)
+        else:
+            plots = plots_study.draw_all(tmp, s, res, o.intervals, o.chosen, o.curves,
+                                         front_f=refined.grid_f, refined_f=refined.f,
+                                         draw=batch.add)
+        if task_results is not None:
+            plots += plots_task.draw_all(tmp, task_results, draw=batch.add)
+        report_traj = (None, [])
+        if o.vr is not None:
+            verify_plots, report_traj = _time_domain_figures(tmp, s, o, batch)
+            plots += verify_plots
+        report_points.write(tmp, s, res, *report_traj,
+                            vs=s.verify if o.vr is not None else None)
+        batch.finish()
     plots.append(report.REPORT_FILE)  # built from the folder once summary.json is in
     drawing.close()
     return plots
 
 
-def _time_domain_figures(tmp: Path, s: Setup, o: Outcome) -> tuple[list[str], tuple]:
+def _time_domain_figures(tmp: Path, s: Setup, o: Outcome, batch: Batch
+                         ) -> tuple[list[str], tuple]:
     """The time-domain figures of the chosen designs (and of the closed-form knee when the
     time domain rejected it); (figure files, (the front's grid-design trajectories for
     report.html, their flat indices as text))."""
@@ -80,7 +89,7 @@ def _time_domain_figures(tmp: Path, s: Setup, o: Outcome) -> tuple[list[str], tu
                 f"rolled out, {rs['refined_rejected_by_time_domain'] or 0} rejected")
     names = [plots_study.design_name(s, d.label, d.combo, d.values[0]) for d in shown]
     plots = plots_study.draw_verify(tmp, s, vr, o.cf_front, names, shown_index, traj,
-                                    checks=checks, note=note)
+                                    checks=checks, note=note, draw=batch.add)
     return plots, report_traj
 
 

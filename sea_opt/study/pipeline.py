@@ -15,6 +15,7 @@ from .. import checkpoint as ckpt
 from .. import infeasibility, jobsize, quality, verify_summary
 from .. import verify as verify_stage
 from ..errors import ConfigError
+from ..plots import drawing
 from ..progress import Progress
 from ..results import StudySummary
 from ..rows import design_rows
@@ -37,6 +38,8 @@ def run_sweep_study(config: dict, path: Path, out_dir: Path, quiet: bool = False
     resume=True continues from it (see docs/scaling.md); it is removed once results are in."""
     t_start = time.perf_counter()
     s = setup(config, path)
+    if s.config["outputs"]["plots"]:
+        drawing.start()  # the drawing process imports matplotlib while the sweep runs
     want_parquet = check_job(s, path, quiet)
     ck = Checkpointing(path=ckpt.path_for(out_dir),
                        interval_s=s.config["outputs"]["checkpoint_interval_s"], resume=resume)

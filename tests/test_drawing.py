@@ -1,0 +1,151 @@
+"""sea_opt.plots.drawing: figures queued to the drawing process come out byte for byte as
+drawn here, its errors reach the study, a dead process costs nothing but time, and it never
+runs the caller's script."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sea_opt.parallel import usable_cores
+from sea_opt.plots import drawing
+from sea_opt.plots.study import lfb_figure
+
+needs_two_cores = pytest.mark.skipif(
+    usable_cores() < 2, reason="the drawing process starts only with two or more usable cores")
+
+
+@pytest.fixture
+def fresh_process(monkeypatch):
+    """A drawing process of this test's own (the module's process is put back after)."""
+    monkeypatch.setattr(drawing, "_process", None)
+    monkeypatch.setattr(drawing, "_failed", False)
+    drawing.start()
+    proc = drawing._process
+    assert proc is not None and proc.alive
+    yield proc
+    proc.close()
+
+
+def _lfb_args(path: Path, label: str) -> tuple:
+    freq = np.geomspace(0.1, 1000.0, 50)
+    force = np.vstack([750.0 / (1 + (freq / 10.0) ** 2), 900.0 / (1 + (freq / 20.0) ** 2)])
+    return (path, freq, force, [f"{label} a", f"{label} b"], 750.0, 8.0, False)
+
+
+@needs_two_cores
+def test_a_figure_from_the_drawing_process_has_the_bytes_of_one_drawn_here(tmp_path,
+                                                                           fresh_process):
+    lfb_figure(*_lfb_args(tmp_path / "here.png", "design"))
+    with drawing.Batch() as batch:
+        batch.add(lfb_figure, *_lfb_args(tmp_path / "there.png", "design"))
+        # held by the process (it takes one job at a time; nothing is left to take back)
+        assert fresh_process.take_back() is None
+    assert (tmp_path / "there.png").read_bytes() == (tmp_path / "here.png").read_bytes()
+
+
+@needs_two_cores
+def test_figures_not_yet_taken_are_drawn_here_and_every_one_once(tmp_path, fresh_process):
+    with drawing.Batch() as batch:
+        for q in range(6):
+            batch.add(lfb_figure, *_lfb_args(tmp_path / f"f{q}.png", f"design {q}"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == [f"f{q}.png" for q in range(6)]
+    for q in range(6):  # the same figure drawn here, alone: same bytes
+        lfb_figure(*_lfb_args(tmp_path / "check.png", f"design {q}"))
+        assert (tmp_path / f"f{q}.png").read_bytes() == (tmp_path / "check.png").read_bytes()
+
+
+@needs_two_cores
+def test_an_error_in_the_drawing_process_is_raised_by_the_batch(tmp_path, fresh_process):
+    missing = tmp_path / "no-such-folder" / "lfb.png"
+    batch = drawing.Batch()
+    batch.add(lfb_figure, *_lfb_args(missing, "design"))
+    with pytest.raises(FileNotFoundError) as err:
+        # first, the process (this job is its own: nothing left to take back)
+        assert fresh_process.take_back() is None
+        batch.finish()
+    assert "drawing process" in "".join(getattr(err.value, "__notes__", []))
+    assert fresh_process.alive  # one figure's error does not end the process
+
+
+@needs_two_cores
+def test_a_dead_drawing_process_leaves_its_figures_to_be_drawn_here(tmp_path,
+                                                                    fresh_process):
+    fresh_process._proc.kill()
+    fresh_process._proc.wait()
+    with drawing.Batch() as batch:
+        for q in range(3):
+            batch.add(lfb_figure, *_lfb_args(tmp_path / f"f{q}.png", f"design {q}"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["f0.png", "f1.png", "f2.png"]
+    assert drawing._failed  # and later figures are drawn here from the start
+
+
+@needs_two_cores
+def test_a_batch_left_by_an_error_draws_nothing_more(tmp_path, fresh_process):
+    with pytest.raises(KeyError), drawing.Batch() as batch:
+        for q in range(6):
+            batch.add(lfb_figure, *_lfb_args(tmp_path / f"f{q}.png", f"design {q}"))
+        raise KeyError("the study failed")
+    drawn = {p.name for p in tmp_path.iterdir()}
+    assert len(drawn) < 6  # the queued ones were dropped, the one being drawn finished
+    assert fresh_process.alive
+    # and nothing is written afterwards: the process is idle
+    with drawing.Batch() as batch:
+        batch.add(lfb_figure, *_lfb_args(tmp_path / "after.png", "design"))
+    assert {p.name for p in tmp_path.iterdir()} == drawn | {"after.png"}
+
+
+@needs_two_cores
+def test_the_drawing_process_never_runs_the_callers_script(tmp_path):
+    """A script without a `__main__` guard (multiprocessing's spawn would run it again in the
+    child, study and all): its top level runs once."""
+    script = tmp_path / "user_script.py"
+    script.write_text(textwrap.dedent(f"""
+        import numpy as np
+        from pathlib import Path
+        from sea_opt.plots import drawing
+        from sea_opt.plots.study import lfb_figure
+        print("top level ran", flush=True)
+        drawing.start()
+        assert drawing._process is not None
+        freq = np.geomspace(0.1, 1000.0, 20)
+        with drawing.Batch() as batch:
+            batch.add(lfb_figure, Path({str(tmp_path / "a.png")!r}), freq,
+                      np.ones((1, 20)), ["design"], 1.0, 8.0, False)
+    """))
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         cwd=tmp_path, timeout=120)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.count("top level ran") == 1
+    assert (tmp_path / "a.png").stat().st_size > 0
+
+
+def test_with_no_drawing_process_figures_are_drawn_in_order_here(tmp_path, monkeypatch):
+    monkeypatch.setattr(drawing, "_process", None)
+    monkeypatch.setattr(drawing, "_failed", True)
+    drawing.start()  # a failed process is not started again
+    assert drawing._process is None
+    order = []
+    with drawing.Batch() as batch:
+        for q in range(3):
+            batch.add(order.append, q)
+        assert order == [0, 1, 2]  # drawn at once, in order
+
+
+@needs_two_cores
+def test_an_error_drawing_here_waits_for_the_process_and_is_raised(tmp_path, fresh_process):
+    """The figures the batch takes back are drawn here; one failing there stops the batch at
+    once, and the figure the process holds is waited for (nothing written afterwards)."""
+    def fail(*_):
+        raise ValueError("a figure drawn here failed")
+
+    with pytest.raises(ValueError, match="drawn here failed"), drawing.Batch() as batch:
+        batch.add(lfb_figure, *_lfb_args(tmp_path / "first.png", "design"))
+        batch.add(fail)  # queued, taken back by finish, raised here
+    assert [p.name for p in tmp_path.iterdir()] == ["first.png"]
+    assert fresh_process.alive

@@ -40,7 +40,8 @@ def _run(out: Path, cache: Path, overrides: list[str] = (), tree: Path = ROOT) -
         cmd += ["--set", o]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0 = time.perf_counter()
-    subprocess.run(cmd, check=True, env=env)
+    # run in the tree: `python -m` puts the working folder first on sys.path
+    subprocess.run(cmd, check=True, env=env, cwd=tree)
     wall = time.perf_counter() - t0
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)

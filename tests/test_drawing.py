@@ -149,3 +149,18 @@ def test_an_error_drawing_here_waits_for_the_process_and_is_raised(tmp_path, fre
         batch.add(fail)  # queued, taken back by finish, raised here
     assert [p.name for p in tmp_path.iterdir()] == ["first.png"]
     assert fresh_process.alive
+
+
+@needs_two_cores
+def test_matplotlib_settings_changed_by_the_caller_reach_the_drawing_process(tmp_path,
+                                                                            fresh_process):
+    import matplotlib
+
+    lfb_figure(*_lfb_args(tmp_path / "default.png", "design"))
+    with matplotlib.rc_context({"lines.linewidth": 4.0, "font.size": 13}):
+        lfb_figure(*_lfb_args(tmp_path / "here.png", "design"))
+        with drawing.Batch() as batch:
+            batch.add(lfb_figure, *_lfb_args(tmp_path / "there.png", "design"))
+            assert fresh_process.take_back() is None  # drawn by the process
+    assert (tmp_path / "here.png").read_bytes() != (tmp_path / "default.png").read_bytes()
+    assert (tmp_path / "there.png").read_bytes() == (tmp_path / "here.png").read_bytes()

@@ -8,8 +8,10 @@ draws here whatever the process has not yet taken (newest first) and waits for t
 The process takes one figure at a time, so a figure is drawn by exactly one of the two.
 
 A job is a module-level figure function of sea_opt.plots with plain arguments (paths,
-arrays, lists, dicts), sent pickled over a pipe. Whichever process draws a figure writes the
-same bytes: the same matplotlib with its default settings in both. The drawing process is a
+arrays, lists, dicts), sent pickled over a pipe with the matplotlib settings this process
+has changed since import (none, unless the caller changed them), which the drawing process
+applies for that figure: whichever process draws a figure writes the same bytes. The
+drawing process is a
 fresh interpreter running this module's `serve` (never the caller's main script), ignores
 Ctrl-C (the study stops after the figure being drawn) and ends when this interpreter closes
 its pipe. With one core, or when the process cannot be started or dies, every figure is
@@ -31,6 +33,7 @@ from collections import deque
 from collections.abc import Callable
 from pathlib import Path
 
+import matplotlib
 import matplotlib.pyplot as plt
 
 from ..parallel import usable_cores
@@ -45,9 +48,17 @@ FINISH_TIMEOUT_S = 120.0
 process (and drawing that figure here)."""
 
 
+def _rc_changes() -> dict:
+    """matplotlib settings that differ from those loaded at import (the backend aside)."""
+    orig = matplotlib.rcParamsOrig
+    return {k: v for k, v in matplotlib.rcParams.items()
+            if k != "backend" and (k not in orig or orig[k] != v)}
+
+
 class _Job:
     def __init__(self, fn: Callable[..., object], args: tuple, kwargs: dict) -> None:
         self.fn, self.args, self.kwargs = fn, args, kwargs
+        self.rc = _rc_changes()
         self.done = threading.Event()
         self.error: BaseException | None = None
         self.lost = False  # the process died while it held this job
@@ -96,7 +107,7 @@ class _DrawingProcess:
             return
         job = self._waiting.popleft()
         try:
-            payload = pickle.dumps((job.fn, job.args, job.kwargs), protocol=5)
+            payload = pickle.dumps((job.fn, job.args, job.kwargs, job.rc), protocol=5)
         except Exception:  # noqa: BLE001  (an argument that cannot travel: drawn here)
             job.lost = True
             job.done.set()
@@ -242,8 +253,9 @@ def _give_up() -> None:
 
 
 def serve() -> None:
-    """The drawing process's loop: read a pickled (figure function, args, kwargs) from stdin,
-    draw it, answer with None or the error raised, until stdin closes."""
+    """The drawing process's loop: read a pickled (figure function, args, kwargs, matplotlib
+    settings) from stdin, draw it, answer with None or the error raised, until stdin
+    closes."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     channel = os.fdopen(os.dup(1), "wb")
     os.dup2(2, 1)  # anything the figure code prints goes to stderr, not into the channel
@@ -253,11 +265,12 @@ def serve() -> None:
     while True:
         try:
             n = int.from_bytes(_read_exactly(stdin, 8), "little")
-            fn, args, kwargs = pickle.loads(_read_exactly(stdin, n))
+            fn, args, kwargs, rc = pickle.loads(_read_exactly(stdin, n))
         except EOFError:
             return
         try:
-            fn(*args, **kwargs)
+            with matplotlib.rc_context(rc):
+                fn(*args, **kwargs)
             answer = None
         except Exception as e:  # noqa: BLE001  (sent back, raised by the study)
             e.add_note("in sea-opt's drawing process:\n" + traceback.format_exc())

@@ -4,6 +4,7 @@ runs the caller's script."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -15,6 +16,9 @@ import pytest
 from sea_opt.parallel import usable_cores
 from sea_opt.plots import drawing
 from sea_opt.plots.study import lfb_figure
+from tests import drawing_probe
+
+ROOT = Path(__file__).resolve().parents[1]
 
 needs_two_cores = pytest.mark.skipif(
     usable_cores() < 2, reason="the drawing process starts only with two or more usable cores")
@@ -44,13 +48,30 @@ def test_a_figure_from_the_drawing_process_has_the_bytes_of_one_drawn_here(tmp_p
     lfb_figure(*_lfb_args(tmp_path / "here.png", "design"))
     with drawing.Batch() as batch:
         batch.add(lfb_figure, *_lfb_args(tmp_path / "there.png", "design"))
+        job = batch._jobs[-1]
         # held by the process (it takes one job at a time; nothing is left to take back)
         assert fresh_process.take_back() is None
+    assert not job.lost and fresh_process.alive  # drawn there, not redrawn here
     assert (tmp_path / "there.png").read_bytes() == (tmp_path / "here.png").read_bytes()
 
 
 @needs_two_cores
 def test_figures_not_yet_taken_are_drawn_here_and_every_one_once(tmp_path, fresh_process):
+    log = tmp_path / "drawn.log"
+    names = [f"figure-{q}" for q in range(8)]
+    with drawing.Batch() as batch:
+        for name in names:
+            batch.add(drawing_probe.record, log, name)
+    drawn = drawing_probe.drawn_by(log)
+    assert sorted(drawn) == sorted(names)
+    assert all(len(pids) == 1 for pids in drawn.values())  # each once
+    by = {pids[0] for pids in drawn.values()}
+    assert os.getpid() in by and len(by) == 2  # some here, some by the drawing process
+    assert fresh_process.alive
+
+
+@needs_two_cores
+def test_shared_figures_have_the_bytes_of_figures_drawn_alone(tmp_path, fresh_process):
     with drawing.Batch() as batch:
         for q in range(6):
             batch.add(lfb_figure, *_lfb_args(tmp_path / f"f{q}.png", f"design {q}"))
@@ -92,7 +113,7 @@ def test_a_batch_left_by_an_error_draws_nothing_more(tmp_path, fresh_process):
             batch.add(lfb_figure, *_lfb_args(tmp_path / f"f{q}.png", f"design {q}"))
         raise KeyError("the study failed")
     drawn = {p.name for p in tmp_path.iterdir()}
-    assert len(drawn) < 6  # the queued ones were dropped, the one being drawn finished
+    assert drawn == {"f0.png"}  # the queued ones were dropped, the one being drawn finished
     assert fresh_process.alive
     # and nothing is written afterwards: the process is idle
     with drawing.Batch() as batch:
@@ -103,26 +124,31 @@ def test_a_batch_left_by_an_error_draws_nothing_more(tmp_path, fresh_process):
 @needs_two_cores
 def test_the_drawing_process_never_runs_the_callers_script(tmp_path):
     """A script without a `__main__` guard (multiprocessing's spawn would run it again in the
-    child, study and all): its top level runs once."""
+    child, study and all): its top level runs once, and the drawing process draws."""
     script = tmp_path / "user_script.py"
+    marker, log = tmp_path / "top-level.log", tmp_path / "drawn.log"
     script.write_text(textwrap.dedent(f"""
-        import numpy as np
+        import os
         from pathlib import Path
         from sea_opt.plots import drawing
-        from sea_opt.plots.study import lfb_figure
-        print("top level ran", flush=True)
+        from tests import drawing_probe
+        with open({str(marker)!r}, "a") as fh:
+            fh.write(f"{{os.getpid()}}\\n")
         drawing.start()
         assert drawing._process is not None
-        freq = np.geomspace(0.1, 1000.0, 20)
         with drawing.Batch() as batch:
-            batch.add(lfb_figure, Path({str(tmp_path / "a.png")!r}), freq,
-                      np.ones((1, 20)), ["design"], 1.0, 8.0, False)
+            batch.add(drawing_probe.record, Path({str(log)!r}), "a", 0.0)
+            assert drawing._process.take_back() is None  # sent to the process
+        print(os.getpid())
     """))
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
     out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
-                         cwd=tmp_path, timeout=120)
+                         cwd=tmp_path, env=env, timeout=120)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.count("top level ran") == 1
-    assert (tmp_path / "a.png").stat().st_size > 0
+    script_pid = int(out.stdout.split()[-1])
+    assert marker.read_text().split() == [str(script_pid)]  # the top level ran once
+    drawn = drawing_probe.drawn_by(log)
+    assert list(drawn) == ["a"] and drawn["a"][0] != script_pid  # by the drawing process
 
 
 def test_with_no_drawing_process_figures_are_drawn_in_order_here(tmp_path, monkeypatch):
@@ -161,6 +187,8 @@ def test_matplotlib_settings_changed_by_the_caller_reach_the_drawing_process(tmp
         lfb_figure(*_lfb_args(tmp_path / "here.png", "design"))
         with drawing.Batch() as batch:
             batch.add(lfb_figure, *_lfb_args(tmp_path / "there.png", "design"))
+            job = batch._jobs[-1]
             assert fresh_process.take_back() is None  # drawn by the process
+    assert not job.lost and fresh_process.alive
     assert (tmp_path / "here.png").read_bytes() != (tmp_path / "default.png").read_bytes()
     assert (tmp_path / "there.png").read_bytes() == (tmp_path / "here.png").read_bytes()

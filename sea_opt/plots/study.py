@@ -26,6 +26,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator  # noqa: E402
 from ..objectives import OBJECTIVES  # noqa: E402
 from ..report import page as report_page  # noqa: E402
 from ..report.data import requirement  # noqa: E402
+from . import draw_now  # noqa: E402
 
 COLORS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b")
 
@@ -271,12 +272,8 @@ def design_names(s, chosen) -> list[str]:
             for q, lab in enumerate(chosen.labels)]
 
 
-def _now(fn, *args, **kwargs) -> None:
-    fn(*args, **kwargs)
-
-
 def draw_all(out: Path, s, res, intervals, chosen, curves, front_f=None,
-             refined_f=None, draw=_now) -> list[str]:
+             refined_f=None, draw=draw_now) -> list[str]:
     """Every figure of a finished sweep into `out`; returns the file names. `chosen`: a
     sea_opt.study.chosen.ChosenDesigns; `front_f`: the front's grid designs (default: the sweep's
     front); `refined_f`: with [refine], the merged front's refined designs; `draw(figure
@@ -473,7 +470,8 @@ def agreement_figure(path: Path, lfb_cf, lfb_roll, limited, err_cf, err_roll, pa
 
 
 def draw_verify(out: Path, s, vr, cf_front: np.ndarray, labels, chosen_index: np.ndarray,
-                traj: dict, checks=None, note: str | None = None, draw=_now) -> list[str]:
+                traj: dict, checks=None, note: str | None = None,
+                draw=draw_now) -> list[str]:
     """The time-domain figures of a study (verify_responses.png, verify_vs_closed_form.png):
     `labels` and `chosen_index` name the designs whose trajectories `traj` holds. `checks`:
     per design (identification, failing rollout margins), for designs off the grid (with

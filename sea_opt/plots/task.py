@@ -20,6 +20,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from . import draw_now  # noqa: E402
+
 COLORS = ("#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#8c564b")
 
 
@@ -103,11 +105,7 @@ def spring_figure(path: Path, sp: dict) -> None:
     plt.close(fig)
 
 
-def _now(fn, *args, **kwargs) -> None:
-    fn(*args, **kwargs)
-
-
-def draw_all(out: Path, r, draw=_now) -> list[str]:
+def draw_all(out: Path, r, draw=draw_now) -> list[str]:
     """Draw the task figures of sea_opt.study.task_outputs.TaskResults `r` into `out`;
     `draw(figure function, *args)` draws one (default: now; sea_opt.plots.drawing.Batch.add
     queues it for the drawing process)."""

@@ -46,7 +46,7 @@ def draw(tmp: Path, s: Setup, o: Outcome, task_results, quiet: bool) -> list[str
             plots += verify_plots
         report_points.write(tmp, s, res, *report_traj,
                             vs=s.verify if o.vr is not None else None)
-        batch.finish()
+        # leaving the block draws here what the process has not taken, waits for the rest
     plots.append(report.REPORT_FILE)  # built from the folder once summary.json is in
     drawing.close()
     return plots

@@ -122,8 +122,10 @@ class _DrawingProcess:
         with self._cv:
             self._waiting.append(job)
             job = self._next()
-        if job is not None:
-            self._send(job)
+        if job is not None:  # sent from a thread of its own: the process may still be
+            # starting up, and the caller goes on (finish waits at most FINISH_TIMEOUT_S)
+            threading.Thread(target=self._send, args=(job,), name="sea-opt-drawing-send",
+                             daemon=True).start()
 
     def take_back(self) -> _Job | None:
         """The newest job not yet sent to the process, removed from its queue (None when
@@ -147,16 +149,14 @@ class _DrawingProcess:
         return self._busy
 
     def _send(self, job: _Job) -> None:
-        """Write a busy job to the process (outside the lock: the process may still be
-        starting up)."""
+        """Write the busy job to the process (outside the lock: the write waits until the
+        process reads)."""
         try:
             self._proc.stdin.write(len(job.payload).to_bytes(8, "little") + job.payload)
             self._proc.stdin.flush()
-        except BaseException as e:  # a partial frame, or no pipe: the process is done for
+        except (OSError, ValueError):  # no pipe, or a partial frame: the process is done for
             with self._cv:
                 self._die()
-            if not isinstance(e, (OSError, ValueError)):
-                raise
 
     def _read(self) -> None:
         while True:

@@ -192,3 +192,11 @@ def test_matplotlib_settings_changed_by_the_caller_reach_the_drawing_process(tmp
     assert not job.lost and fresh_process.alive
     assert (tmp_path / "here.png").read_bytes() != (tmp_path / "default.png").read_bytes()
     assert (tmp_path / "there.png").read_bytes() == (tmp_path / "here.png").read_bytes()
+
+
+@needs_two_cores
+def test_closing_the_drawing_process_is_not_a_failure(fresh_process):
+    fresh_process.close()
+    fresh_process._reader.join(timeout=10)
+    assert fresh_process._proc.returncode == 0  # it ended on its own when its pipe closed
+    assert not drawing._failed

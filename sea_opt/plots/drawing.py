@@ -165,7 +165,8 @@ class _DrawingProcess:
                 answer = pickle.loads(_read_exactly(self._answers, n))
             except Exception:  # noqa: BLE001  (EOF, or something that is not an answer)
                 with self._cv:
-                    self._die()
+                    if self.alive:  # not closed by `close`: the process failed
+                        self._die()
                 return
             with self._cv:
                 job, self._busy = self._busy, None
@@ -209,8 +210,6 @@ class _DrawingProcess:
             self.alive = False
             self._waiting.clear()
         self._stop(kill=False)
-        with contextlib.suppress(OSError, ValueError):
-            self._proc.stdin.close()
         if self._reader is not threading.current_thread():
             self._reader.join(timeout=5)
         with contextlib.suppress(OSError, ValueError):

@@ -151,6 +151,29 @@ def test_fit_is_deterministic(trajectories):
     assert a == b
 
 
+def test_fit_runs_numpy_on_one_blas_thread_and_restores_it(trajectories):
+    # OpenBLAS's idle workers spin after every small numpy call, on the cores XLA's Jacobian
+    # passes need (the joint fit of ten real logs: 4.3-4.6 s -> 3.2-3.4 s on 2 cores);
+    # fit holds BLAS to one thread while it runs and gives the caller's setting back
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    def blas_threads():
+        return sorted(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
+
+    if not blas_threads():
+        pytest.skip("numpy's BLAS is not one threadpoolctl can see")
+    seen = []
+    logs = make_logs(trajectories, seed=5)[:2]
+    with threadpool_limits(limits=2, user_api="blas"):  # the caller's setting: 2 threads
+        before = blas_threads()
+        fit(logs, (), FitSettings(k_s=TRUTH.k_s, per_log_fits=False),
+            progress=lambda _msg: seen.append(blas_threads()))
+        after = blas_threads()
+    assert set(before) == {2}
+    assert seen and all(s == [1] * len(before) for s in seen)
+    assert after == before
+
+
 def test_probe_finds_saturation_the_convex_stage_missed(trajectories, monkeypatch):
     # blind the convex stage to saturation: the output-error probe must still find the limit
     # (a bound "F_sat >= largest delivered force" would otherwise be claimed falsely)

@@ -17,6 +17,7 @@ from concurrent.futures import ThreadPoolExecutor
 import jax
 import jax.numpy as jnp
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from ..errors import UserError
 from ..logs import StepLog
@@ -357,6 +358,15 @@ def fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog] = (),
     (per-log delays) their delay aligned by their response onset. progress(message) is
     called at each stage and LM iteration.
     """
+    # One BLAS thread: numpy's linear algebra here is small (LM steps, the convex stage's
+    # least squares), and OpenBLAS's idle workers spin after each call on the cores XLA's
+    # Jacobian passes run on (measured: the joint fit 4.3-4.6 s -> 3.2-3.4 s on 2 cores).
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _fit(fit_logs, validation_logs, settings, progress)
+
+
+def _fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog],
+         settings: FitSettings | None, progress: Callable[[str], None] | None) -> FitResult:
     settings = settings or FitSettings()
     if not jax.config.jax_enable_x64:
         raise ValueError("identify.fit needs float64: jax.config.update('jax_enable_x64', True)")

@@ -144,6 +144,34 @@ def test_unsaturated_logs_leave_F_sat_and_V_sat_unidentified(trajectories):
     assert abs(result.parameters["m_m"].value - TRUTH.m_m) / TRUTH.m_m < 0.02
 
 
+def test_a_limit_above_every_command_is_a_bound_not_an_estimate():
+    # steps of 600-1200 N against F_sat = 1350 N: every command stays below the limit, but
+    # eq 12's line (V_sat 0.25 m/s) caps the force while the motor moves, so the fit sees a
+    # limit. Its two ends (the force at rest, the speed at no force) lie beyond every force
+    # and speed logged: issue 17 asks for F_sat only with force levels on both sides of it,
+    # so both are bounds that must hold the truth, and the fitted line is kept and reported
+    amplitudes = (600.0, 900.0, 1200.0)
+    rng = np.random.default_rng(3)
+    logs = [synthetic_step_log(synthetic_trajectory(TRUTH, TIMES, np.array([0.0, a, 0.0]),
+                                                    DURATION),
+                               TRUTH, TIMES, np.array([0.0, a, 0.0]), DURATION, rng,
+                               noise_std=NOISE, quantum=QUANTUM, offset=rng.normal(0.0, 5.0),
+                               file=f"step-{a:g}N.csv")
+            for a in amplitudes]
+    result = fit(logs, (), FitSettings(k_s=TRUTH.k_s, per_log_fits=False))
+    p = result.parameters
+    assert not p["F_sat"].identifiable and not p["V_sat"].identifiable
+    # the bound is the largest commanded force the model delivers, gain 0.95 x 1200 N
+    assert p["F_sat"].lower_bound == pytest.approx(0.95 * 1200.0, rel=0.01)
+    assert p["F_sat"].lower_bound <= TRUTH.F_sat and p["V_sat"].lower_bound <= TRUTH.V_sat
+    line = result.diagnostics["force_limit_extrapolated"]
+    # the line itself is well determined here (the generator's model is eq 12): 1 % / 2 %
+    assert line["F_sat_at_rest"] == pytest.approx(TRUTH.F_sat, rel=0.01)
+    assert line["V_sat_at_no_force"] == pytest.approx(TRUTH.V_sat, rel=0.02)
+    assert any(w.startswith("F_sat, V_sat: ") for w in result.consistency["warnings"])
+    assert "extrapolation" in p["F_sat"].note
+
+
 def test_fit_is_deterministic(trajectories):
     logs = make_logs(trajectories, seed=5)[:2]
     a = fit(logs, (), FitSettings(k_s=TRUTH.k_s)).to_dict()
@@ -157,8 +185,9 @@ def test_fit_runs_numpy_on_one_blas_thread_and_restores_it(trajectories):
     # fit holds BLAS to one thread while it runs and gives the caller's setting back
     from threadpoolctl import threadpool_info, threadpool_limits
 
-    def blas_threads():
-        return sorted(i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas")
+    def blas_threads():  # library file -> its thread count
+        return {i["filepath"]: i["num_threads"] for i in threadpool_info()
+                if i["user_api"] == "blas"}
 
     if not blas_threads():
         pytest.skip("numpy's BLAS is not one threadpoolctl can see")
@@ -169,8 +198,8 @@ def test_fit_runs_numpy_on_one_blas_thread_and_restores_it(trajectories):
         fit(logs, (), FitSettings(k_s=TRUTH.k_s, per_log_fits=False),
             progress=lambda _msg: seen.append(blas_threads()))
         after = blas_threads()
-    assert set(before) == {2}
-    assert seen and all(s == [1] * len(before) for s in seen)
+    assert max(before.values()) == 2  # (a library built single-threaded stays at 1)
+    assert seen and all(s[lib] == 1 for s in seen for lib in before)
     assert after == before
 
 

@@ -428,6 +428,11 @@ def _fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog],
     checks["noise_std_estimate"] = float(math.sqrt(lm.ssr / max(f.n_obs - layout.n_q, 1)))
     block = C.summarize(outcomes, per_log, between, params, k_s, settings.units)
     block["excluded"] = [{"file": g.file, "reasons": r} for g, r in excluded]
+    extrapolated = _extrapolated_limit(params, saturating, cols, v_sat_free)
+    if extrapolated is not None:
+        sat_diag["force_limit_extrapolated"] = extrapolated
+        block.setdefault("warnings", []).append(
+            f"F_sat, V_sat: {extrapolated['summary']}")
     theta = cols[0, :8].copy()
     theta[D] = params["delay_s"].value if params["delay_s"].value is not None else theta[D]
     diagnostics = {
@@ -449,6 +454,23 @@ def _fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog],
                      logs=outcomes, residuals=checks, units=settings.units, theta=theta,
                      diagnostics=diagnostics, consistency=block,
                      elapsed_s=time.perf_counter() - t_start)
+
+
+def _extrapolated_limit(params: dict, saturating: bool, cols: np.ndarray,
+                        v_sat_free: bool) -> dict | None:
+    """The force limit of a fit whose every command stays below it (see _parameters), as
+    fitted, or None where F_sat is determined or absent."""
+    if not saturating or params["F_sat"].identifiable:
+        return None
+    f_sat, v_sat = float(cols[0, FSAT]), float(cols[0, VSAT]) if v_sat_free else math.inf
+    unit = params["F_sat"].unit
+    return {"F_sat_at_rest": f_sat, "V_sat_at_no_force": v_sat,
+            "largest_command": params["F_sat"].lower_bound,
+            "summary": (f"the model's force limit ({f_sat:.4g} {unit} at rest, falling with "
+                        f"speed) is above every command ({params['F_sat'].lower_bound:.4g} "
+                        f"{unit}): the logs "
+                        "show the force falling with speed, not the limit itself; both are "
+                        "reported as bounds (the simulation and fit % keep the fitted line)")}
 
 
 def _simulate(f: _Fitter, cols: np.ndarray):
@@ -483,11 +505,39 @@ def _parameters(f: _Fitter, layout: Layout, lm: LMResult, stderr_q: np.ndarray,
     cmd = np.concatenate([g.F_m_cmd for g in f.logs])
     max_force = float(cols[0, G] * np.max(np.maximum(np.abs(cmd) - cols[0, DB], 0.0)))
     peak_fit = float(np.max(peak))
+    # A limit every command stays below acts only through eq 12's speed term: the logs show
+    # the force falling with speed, and F_sat (at rest) and V_sat (at no force) are that
+    # line extrapolated beyond every force and speed logged, not observed (no force level
+    # on the far side of F_sat): both are reported as bounds, the line in the note
+    f_sat_fit, v_sat_fit = float(cols[0, FSAT]), float(cols[0, VSAT])
+    beyond = saturating and f_sat_fit > max_force
+    units_f, units_v = units["F_sat"], units["V_sat"]
+    line = (f"the fitted limit falls from {f_sat_fit:.4g} {units_f} at rest to 0 at "
+            f"{v_sat_fit:.4g} {units_v}" if v_sat_free else
+            f"the fitted limit is {f_sat_fit:.4g} {units_f}")
     params: dict[str, ParameterEstimate] = {}
     between: dict[str, dict] = {}
     for name in names:
         c = PARAMETERS.index(name)
         unit = units[name]
+        if name == "F_sat" and beyond:
+            params[name] = ParameterEstimate(
+                name, unit, False, lower_bound=max_force,
+                note=(f"not determined: no fit log commands more than {max_force:.6g} {unit}, "
+                      f"below the fitted force limit at rest; the logs show the available "
+                      f"force falling with speed ({line}), so F_sat >= {max_force:.6g} {unit} "
+                      f"is what they support, and the limit at rest is an extrapolation. To "
+                      f"determine it, {EXPERIMENTS[name]}."))
+            continue
+        if name == "V_sat" and beyond:
+            params[name] = ParameterEstimate(
+                name, unit, False, lower_bound=peak_fit,
+                note=(f"not determined: the logs show the available force falling with speed "
+                      f"({line}), but every force and speed logged lies inside that line's "
+                      f"ends, so both ends are extrapolations of it; the motor reached "
+                      f"{peak_fit:.6g} {unit}, so V_sat > {peak_fit:.6g} {unit}. To determine "
+                      f"it, {EXPERIMENTS[name]}."))
+            continue
         if name == "F_sat" and not saturating:
             params[name] = ParameterEstimate(
                 name, unit, False, lower_bound=max_force,

@@ -417,8 +417,10 @@ def _fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog],
     if settings.per_log_fits and f.n >= 2:
         say("per-log fits (consistency)")
         per_log = _per_log_fits(f, cols)
+    # a limit above every command acts only through eq 12's speed term (see _parameters)
+    beyond = saturating and float(cols[0, FSAT]) > _largest_command(f, cols)
     params, between = _parameters(f, layout, lm, stderr_q, cols, saturating, v_sat_free,
-                                  peak, per_log)
+                                  peak, per_log, beyond)
     say("validation")
     outcomes, residuals, commands = _outcomes(f, all_logs, cols, sim, sat_frac, full, grid,
                                               params)
@@ -428,8 +430,8 @@ def _fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog],
     checks["noise_std_estimate"] = float(math.sqrt(lm.ssr / max(f.n_obs - layout.n_q, 1)))
     block = C.summarize(outcomes, per_log, between, params, k_s, settings.units)
     block["excluded"] = [{"file": g.file, "reasons": r} for g, r in excluded]
-    extrapolated = _extrapolated_limit(params, saturating, cols, v_sat_free)
-    if extrapolated is not None:
+    if beyond:
+        extrapolated = _extrapolated_limit(params, cols, v_sat_free)
         sat_diag["force_limit_extrapolated"] = extrapolated
         block.setdefault("warnings", []).append(
             f"F_sat, V_sat: {extrapolated['summary']}")
@@ -456,12 +458,15 @@ def _fit(fit_logs: Sequence[StepLog], validation_logs: Sequence[StepLog],
                      elapsed_s=time.perf_counter() - t_start)
 
 
-def _extrapolated_limit(params: dict, saturating: bool, cols: np.ndarray,
-                        v_sat_free: bool) -> dict | None:
-    """The force limit of a fit whose every command stays below it (see _parameters), as
-    fitted, or None where F_sat is determined or absent."""
-    if not saturating or params["F_sat"].identifiable:
-        return None
+def _largest_command(f: _Fitter, cols: np.ndarray) -> float:
+    """The largest force the fitted model is commanded to deliver, g·max(|F_m_cmd| − deadband)
+    over the fit logs [N]."""
+    cmd = np.concatenate([g.F_m_cmd for g in f.logs])
+    return float(cols[0, G] * np.max(np.maximum(np.abs(cmd) - cols[0, DB], 0.0)))
+
+
+def _extrapolated_limit(params: dict, cols: np.ndarray, v_sat_free: bool) -> dict:
+    """The fitted force limit of a fit whose every command stays below it (diagnostics)."""
     f_sat, v_sat = float(cols[0, FSAT]), float(cols[0, VSAT]) if v_sat_free else math.inf
     unit = params["F_sat"].unit
     return {"F_sat_at_rest": f_sat, "V_sat_at_no_force": v_sat,
@@ -494,23 +499,22 @@ def _estimate(name: str, unit: str, value: float, stderr: float,
 
 def _parameters(f: _Fitter, layout: Layout, lm: LMResult, stderr_q: np.ndarray,
                 cols: np.ndarray, saturating: bool, v_sat_free: bool, peak: np.ndarray,
-                per_log: list[dict]):
+                per_log: list[dict], beyond: bool):
     """The reported estimates: the joint fit's value; its interval widened to the
     between-log one (random effects over the per-log fits) when that is wider; the delay
-    (per-log) summarized over the logs. Returns (estimates, between-log summaries)."""
+    (per-log) summarized over the logs. beyond: the fitted limit lies above every command.
+    Returns (estimates, between-log summaries)."""
     units = UNITS[f.settings.units]
     names = list(("m_m", "b_m", "F_sat", "V_sat", "F_c", "delay_s", "command_gain"))
     if f.settings.deadband:
         names.append("command_deadband")
-    cmd = np.concatenate([g.F_m_cmd for g in f.logs])
-    max_force = float(cols[0, G] * np.max(np.maximum(np.abs(cmd) - cols[0, DB], 0.0)))
+    max_force = _largest_command(f, cols)
     peak_fit = float(np.max(peak))
     # A limit every command stays below acts only through eq 12's speed term: the logs show
     # the force falling with speed, and F_sat (at rest) and V_sat (at no force) are that
     # line extrapolated beyond every force and speed logged, not observed (no force level
     # on the far side of F_sat): both are reported as bounds, the line in the note
     f_sat_fit, v_sat_fit = float(cols[0, FSAT]), float(cols[0, VSAT])
-    beyond = saturating and f_sat_fit > max_force
     units_f, units_v = units["F_sat"], units["V_sat"]
     line = (f"the fitted limit falls from {f_sat_fit:.4g} {units_f} at rest to 0 at "
             f"{v_sat_fit:.4g} {units_v}" if v_sat_free else

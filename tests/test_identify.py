@@ -2,6 +2,7 @@
 tight tolerances, sharp Coulomb friction, saturation, delay, gain, offsets, noise and
 quantization, irregular sampling) are fitted, and the fit must recover the truth."""
 
+import math
 import tomllib
 
 import jax.numpy as jnp
@@ -170,6 +171,41 @@ def test_a_limit_above_every_command_is_a_bound_not_an_estimate():
     assert line["V_sat_at_no_force"] == pytest.approx(TRUTH.V_sat, rel=0.02)
     assert any(w.startswith("F_sat, V_sat: ") for w in result.consistency["warnings"])
     assert "extrapolation" in p["F_sat"].note
+
+
+def test_derivatives_that_overflow_end_the_fit_where_they_were_finite(trajectories,
+                                                                      monkeypatch):
+    # a probe from another start reached a point whose simulation is finite but whose
+    # forward-mode JᵀJ is not (np.linalg.eigh then raised inside the fit); the LM must end
+    # at the last point with finite derivatives, not converged, and the fit must go on
+    from sea_opt.identify import lm
+
+    real = lm.Evaluator.normal_equations
+    calls = []
+
+    def overflow_on_the_third(self, layout, q):
+        jtj, jtr, ssr = real(self, layout, q)
+        calls.append(1)
+        return (jtj * np.nan, jtr, ssr) if len(calls) == 3 else (jtj, jtr, ssr)
+
+    from sea_opt.identify import fitting
+
+    runs = []
+
+    def recorded(*args, **kwargs):
+        runs.append(fitting_lm(*args, **kwargs))
+        return runs[-1]
+
+    fitting_lm = fitting.levenberg_marquardt
+    monkeypatch.setattr(lm.Evaluator, "normal_equations", overflow_on_the_third)
+    monkeypatch.setattr(fitting, "levenberg_marquardt", recorded)
+    result = fit(make_logs(trajectories, seed=5)[:2], (),
+                 FitSettings(k_s=TRUTH.k_s, per_log_fits=False))
+    joint = runs[0]  # calls 1-2 finite (start, iteration 1), call 3 (iteration 2) overflows
+    assert joint.iterations == 2 and not joint.converged
+    assert np.all(np.isfinite(joint.jtj))
+    assert all(math.isfinite(p.value) and math.isfinite(p.stderr)
+               for p in result.parameters.values() if p.identifiable)
 
 
 def test_fit_is_deterministic(trajectories):

@@ -316,8 +316,14 @@ def levenberg_marquardt(q0: np.ndarray, layout: Layout, evaluator: Evaluator, ma
                 active.discard(g)
         if not accepted:
             break
+        last = (q, jtj, jtr, ssr_log)
         q = q_try
         jtj, jtr, ssr_log = evaluator.normal_equations(layout, q)
+        if not (np.all(np.isfinite(jtj)) and np.all(np.isfinite(jtr))):
+            # the forward-mode derivatives overflowed at the accepted point (its simulation
+            # is finite): end, not converged, at the last point where they are finite
+            q, jtj, jtr, ssr_log = last
+            break
         if progress is not None:
             progress(f"{label}iteration {it}: SSR {float(np.sum(ssr_log)):.6g}")
         if decide_at is not None and _decided(jtj, jtr, float(np.sum(ssr_log)), decide_at,
@@ -341,6 +347,8 @@ def _stderr(jtj: np.ndarray, k: np.ndarray, ssr: float, samples: float) -> np.nd
     """Standard error of each coordinate k in q: s² (JᵀJ)⁻¹ with s² = SSR/(samples - |k|);
     inf along directions JᵀJ does not inform."""
     a = jtj[np.ix_(k, k)]
+    if not np.all(np.isfinite(a)):  # no usable derivatives (the start): no information
+        return np.full(k.size, np.inf)
     s2 = ssr / max(samples - k.size, 1.0)
     d = np.sqrt(np.maximum(np.diag(a), 1e-300))
     w, v = np.linalg.eigh(a / np.outer(d, d))

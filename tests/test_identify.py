@@ -208,6 +208,37 @@ def test_derivatives_that_overflow_end_the_fit_where_they_were_finite(trajectori
                for p in result.parameters.values() if p.identifiable)
 
 
+def test_an_overflow_in_one_log_stops_only_its_own_fit(trajectories, monkeypatch):
+    # the per-log fits are independent groups: a log whose derivatives overflow stops
+    # there (not converged), the other logs' fits run on as if it were not there
+    from sea_opt.identify import lm
+
+    logs = make_logs(trajectories, seed=5)[:3]
+
+    def per_log_run(overflow_log: int | None):
+        real = lm.Evaluator.normal_equations
+        calls = []
+
+        def sometimes_overflow(self, layout, q):
+            jtj, jtr, ssr = real(self, layout, q)
+            if layout.group.max() > 0:  # the per-log fits' layout
+                calls.append(1)
+                if overflow_log is not None and len(calls) == 3:
+                    k = layout.index[overflow_log][layout.index[overflow_log] >= 0]
+                    jtj = jtj.copy()
+                    jtj[np.ix_(k, k)] = np.nan
+            return jtj, jtr, ssr
+
+        monkeypatch.setattr(lm.Evaluator, "normal_equations", sometimes_overflow)
+        out = fit(logs, (), FitSettings(k_s=TRUTH.k_s)).consistency["per_log_fits"]
+        monkeypatch.setattr(lm.Evaluator, "normal_equations", real)
+        return out
+
+    clean, hit = per_log_run(None), per_log_run(0)
+    assert hit[1:] == clean[1:]  # the other logs: the same estimates, bit for bit
+    assert hit[0] != clean[0]  # the first log stopped early
+
+
 def test_fit_is_deterministic(trajectories):
     logs = make_logs(trajectories, seed=5)[:2]
     a = fit(logs, (), FitSettings(k_s=TRUTH.k_s)).to_dict()

@@ -280,6 +280,7 @@ def levenberg_marquardt(q0: np.ndarray, layout: Layout, evaluator: Evaluator, ma
     lam = dict.fromkeys(groups, 1e-3)
     samples = {g: max(float(np.sum(evaluator.w[logs_of[g]])), 1.0) for g in groups}
     active = set(groups.tolist())
+    stalled: set = set()  # groups stopped where their derivatives overflowed
     it = 0
     while active and it < max_iter:
         it += 1
@@ -319,18 +320,26 @@ def levenberg_marquardt(q0: np.ndarray, layout: Layout, evaluator: Evaluator, ma
         last = (q, jtj, jtr, ssr_log)
         q = q_try
         jtj, jtr, ssr_log = evaluator.normal_equations(layout, q)
-        if not (np.all(np.isfinite(jtj)) and np.all(np.isfinite(jtr))):
-            # the forward-mode derivatives overflowed at the accepted point (its simulation
-            # is finite): end, not converged, at the last point where they are finite
-            q, jtj, jtr, ssr_log = last
-            break
+        for g in groups:
+            m = members[g]
+            if np.all(np.isfinite(jtj[np.ix_(m, m)])) and np.all(np.isfinite(jtr[m])):
+                continue
+            # the forward-mode derivatives overflowed at the group's accepted point (its
+            # simulation is finite): the group ends, not converged, at its last point with
+            # finite ones (groups share no log, so the others go on)
+            q, jtj, jtr, ssr_log = q.copy(), jtj.copy(), jtr.copy(), ssr_log.copy()
+            q[m], jtr[m] = last[0][m], last[2][m]
+            jtj[np.ix_(m, m)] = last[1][np.ix_(m, m)]
+            ssr_log[logs_of[g]] = last[3][logs_of[g]]
+            active.discard(g)
+            stalled.add(g)
         if progress is not None:
             progress(f"{label}iteration {it}: SSR {float(np.sum(ssr_log)):.6g}")
         if decide_at is not None and _decided(jtj, jtr, float(np.sum(ssr_log)), decide_at,
                                               it, stop_below):
             break
     return LMResult(q=q, ssr=float(np.sum(ssr_log)), ssr_per_log=ssr_log, iterations=it,
-                    converged=not active, jtj=jtj)
+                    converged=not active and not stalled, jtj=jtj)
 
 
 def _step(jtj: np.ndarray, jtr: np.ndarray, k: np.ndarray, lam: float) -> np.ndarray:

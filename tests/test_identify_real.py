@@ -86,3 +86,30 @@ def test_per_log_fits_stop_within_a_small_fraction_of_a_stderr(monkeypatch):
                 # moves by tens of percent within a small fraction of a stderr (here up to
                 # 33 % on these logs): held to a factor of 1.5
                 assert 1 / 1.5 < b[name]["stderr"] / e["stderr"] < 1.5, (a["file"], name)
+
+
+def test_a_probe_limit_above_every_command_is_not_saturation(monkeypatch):
+    """The probe's minima on these logs are many: from its start (F_sat 0.95x the largest
+    command) it ends worse than no limit; from 1.1x it ends at a limit of ~6.9 N m at rest,
+    falling with speed, above every command (6.5 N m after the gain), with a likelihood ratio
+    of ~80 (measured). No step reaches that limit, so it is not saturation; held out, it
+    predicts the 7-10 N m steps far worse (7 N m: 71 % against 89 %). Either start must give
+    the same verdict and the same model: no limit, F_sat a bound."""
+    from sea_opt.identify import fitting
+
+    logs = logs_for("2", "4", "6")
+    settings = FitSettings(k_s=2155.4, units="rotary", per_log_fits=False)
+    results = []
+    for start in ((0.95, 10.0), (1.1, 10.0)):
+        monkeypatch.setattr(fitting, "PROBE_START", start)
+        results.append(fit(logs, (), settings))
+    near, above = results
+    assert near.diagnostics["saturation_probe"].startswith("no saturation (likelihood ratio")
+    probe = above.diagnostics["saturation_probe"]
+    assert probe.startswith("no saturation: the probe's limit") and "not used" in probe, probe
+    lr = float(probe.split("likelihood ratio ")[1].split(")")[0])
+    assert lr > fitting.LR_SATURATION  # it does fit better: the rule, not the test, rejects it
+    for r in results:
+        assert not r.parameters["F_sat"].identifiable and not r.parameters["V_sat"].identifiable
+    for name in ("m_m", "b_m", "F_c", "delay_s", "command_gain"):
+        assert near.parameters[name].value == above.parameters[name].value, name

@@ -48,6 +48,9 @@ INACTIVE = 1e30
 
 LR_SATURATION = 13.8   # chi2, 2 dof, p = 0.001: a force limit must explain the data clearly
 LR_PROFILE = 3.84      # chi2, 1 dof, p = 0.05: the edge of the profile-likelihood interval
+PROBE_START = (0.95, 10.0)
+"""Start of the saturation probe: (F_sat / the largest commanded force, V_sat / the convex
+stage's peak speed): a limit that clips the largest step and nothing else."""
 _GAP_WINDOW = (0.005, 0.03)  # a gap from 5 ms before to 30 ms after a step hides the onset [s]
 M, B, FC, D, G, FSAT, VSAT, DB, OFF = range(COLUMNS)
 NAMES = PARAMETERS + ("offset",)
@@ -212,15 +215,28 @@ def _saturation(f: _Fitter, start: ConvexStart, layout: Layout, lm: LMResult):
     if not saturating:
         top = float(np.max(np.abs(np.concatenate([values[0, G] * g.F_m_cmd for g in f.logs]))))
         trial = values.copy()
-        trial[:, FSAT], trial[:, VSAT] = 0.95 * top, 10.0 * start.peak_speed
+        trial[:, FSAT], trial[:, VSAT] = PROBE_START[0] * top, PROBE_START[1] * start.peak_speed
         # the probe need not converge once the data clearly reject it
         lay_s, lm_s = f.run(trial, f.joint_modes(True), "saturation probe ",
                             decide_at=f.ssr_at(lm.ssr, -LR_SATURATION), stop_below=False)
         lr = f.lr(lm.ssr, lm_s.ssr)
-        if lr > LR_SATURATION:
+        probe = lay_s.columns(lm_s.q)
+        reached = float(probe[0, FSAT]) <= _largest_command(f, probe)
+        if lr > LR_SATURATION and reached:
             layout, lm, saturating = lay_s, lm_s, True
             diag["saturation_probe"] = f"saturation found by the probe (likelihood ratio " \
                                        f"{lr:.3g} > {LR_SATURATION})"
+        elif lr > LR_SATURATION:
+            # the probe asks whether the largest steps are clipped; it ended with the limit
+            # above every command, so no step is: what it fits is a loss growing with speed
+            # (eq 12's line acting only while the motor moves), which the logs cannot tell
+            # from other speed-dependent losses, and which extrapolates past them
+            diag["saturation_probe"] = (
+                f"no saturation: the probe's limit ({float(probe[0, FSAT]):.4g} at rest, "
+                f"falling with speed) fits better (likelihood ratio {lr:.3g}) but lies above "
+                f"every command ({_largest_command(f, probe):.4g}), so no step reaches it; "
+                f"not used")
+            return False, False, layout, lm, diag
         else:
             diag["saturation_probe"] = f"no saturation (likelihood ratio {lr:.3g} <= " \
                                        f"{LR_SATURATION})"

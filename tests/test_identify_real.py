@@ -46,15 +46,15 @@ def test_real_logs_fit_and_validate():
     assert result.residuals["whiteness"]["verdict"] == "not white"
 
 
-def test_per_log_fits_stop_within_a_small_fraction_of_a_stderr(monkeypatch):
-    """The per-log fits stop a log once a step moves each of its estimates by < 1 % of its
-    standard error (lm.STEP_TOLERANCE) while lowering its SSR by < 0.1 noise variance; on
-    these rough real-log SSR surfaces that saves the slow crawl at the end. Against the old
-    rule alone (STEP_TOLERANCE 0: stop when Δχ² < 1e-4) every per-log estimate must agree
-    within 0.1 of its standard error (what is left after such a step is a few steps of the
-    same size, a few hundredths of a stderr; 0.1 leaves a margin of three) with fewer
-    Jacobian evaluations, and the joint fit, which the saturation tests start from, must not
-    change at all (it keeps the old rule)."""
+def test_fits_stop_within_a_small_fraction_of_a_stderr(monkeypatch):
+    """Every LM fit (joint, per log, saturation tests) stops once a step moves each of its
+    estimates by < 1 % of its standard error (lm.STEP_TOLERANCE) while lowering its SSR by
+    < 0.1 noise variance; on these rough real-log SSR surfaces that saves the slow crawl at
+    the end (the ten logs of benchmarks/bench_fit.py: 22 joint iterations instead of 33).
+    Against the old rule alone (STEP_TOLERANCE 0: stop when Δχ² < 1e-4) every estimate, joint
+    and per log, must agree within 0.1 of its own standard error (what is left after such a
+    step is a few steps of the same size, a few hundredths of a stderr; 0.1 leaves a margin
+    of three), with fewer Jacobian evaluations and the same saturation verdict."""
     from sea_opt.identify import lm
 
     logs = logs_for("3", "4", "5")
@@ -74,9 +74,12 @@ def test_per_log_fits_stop_within_a_small_fraction_of_a_stderr(monkeypatch):
         results.append(fit(logs, (), settings))
     old, new = results
     assert calls[1] < calls[0], calls
-    assert old.diagnostics["lm_iterations"] == new.diagnostics["lm_iterations"]
+    assert new.diagnostics["lm_iterations"] < old.diagnostics["lm_iterations"]
+    for name in ("F_sat", "V_sat"):
+        assert old.parameters[name].identifiable == new.parameters[name].identifiable, name
     for name in ("m_m", "b_m", "F_c", "command_gain"):
-        assert old.parameters[name].value == new.parameters[name].value, name
+        a, b = old.consistency["parameters"][name], new.consistency["parameters"][name]
+        assert abs(b["joint_value"] - a["joint_value"]) < 0.1 * a["joint_stderr"], name
     for a, b in zip(old.consistency["per_log_fits"], new.consistency["per_log_fits"],
                     strict=True):
         for name, e in a.items():
@@ -89,27 +92,27 @@ def test_per_log_fits_stop_within_a_small_fraction_of_a_stderr(monkeypatch):
 
 
 def test_a_probe_limit_above_every_command_is_not_saturation(monkeypatch):
-    """The probe's minima on these logs are many: from its start (F_sat 0.95x the largest
-    command) it ends worse than no limit; from 1.1x it ends at a limit of ~6.9 N m at rest,
-    falling with speed, above every command (6.5 N m after the gain), with a likelihood ratio
-    of ~80 (measured). No step reaches that limit, so it is not saturation; held out, it
-    predicts the 7-10 N m steps far worse (7 N m: 71 % against 89 %). Either start must give
-    the same verdict and the same model: no limit, F_sat a bound."""
+    """The probe's minima on these logs are many, and which one it ends in turns on small
+    things (its start, the last iterations of the joint fit): it ends worse than no limit, or
+    at a limit of 6.6-6.9 N m at rest, falling with speed, above every command (6.5 N m after
+    the gain), with a likelihood ratio of ~80 (measured). No step reaches such a limit, so it
+    is not saturation; held out, it predicts the 7-10 N m steps far worse (7 N m: 71 % against
+    89 %). Every start must give the same verdict and the same model: no limit, F_sat a
+    bound; and the rule, not the likelihood ratio, must be what rejects the limit."""
     from sea_opt.identify import fitting
 
     logs = logs_for("2", "4", "6")
     settings = FitSettings(k_s=2155.4, units="rotary", per_log_fits=False)
-    results = []
-    for start in ((0.95, 10.0), (1.1, 10.0)):
-        monkeypatch.setattr(fitting, "PROBE_START", start)
-        results.append(fit(logs, (), settings))
-    near, above = results
-    assert near.diagnostics["saturation_probe"].startswith("no saturation (likelihood ratio")
-    probe = above.diagnostics["saturation_probe"]
-    assert probe.startswith("no saturation: the probe's limit") and "not used" in probe, probe
-    lr = float(probe.split("likelihood ratio ")[1].split(")")[0])
-    assert lr > fitting.LR_SATURATION  # it does fit better: the rule, not the test, rejects it
+    results = [fit(logs, (), settings)]
+    monkeypatch.setattr(fitting, "PROBE_START", (1.1, 10.0))
+    results.append(fit(logs, (), settings))
+    probes = [r.diagnostics["saturation_probe"] for r in results]
+    assert all(p.startswith("no saturation") for p in probes), probes
+    above = [p for p in probes if p.startswith("no saturation: the probe's limit")]
+    assert above and all("not used" in p for p in above), probes
+    for p in above:  # it does fit better: the rule rejects it
+        assert float(p.split("likelihood ratio ")[1].split(")")[0]) > fitting.LR_SATURATION
     for r in results:
         assert not r.parameters["F_sat"].identifiable and not r.parameters["V_sat"].identifiable
     for name in ("m_m", "b_m", "F_c", "delay_s", "command_gain"):
-        assert near.parameters[name].value == above.parameters[name].value, name
+        assert results[0].parameters[name].value == results[1].parameters[name].value, name

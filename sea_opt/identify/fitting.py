@@ -152,12 +152,11 @@ class _Fitter:
             stop_below: bool = True) -> tuple[Layout, LMResult]:
         lower, upper = self.bounds()
         layout = build_layout(values, modes, self.scale(values[0]), lower, upper, independent)
-        # the per-log fits stop once a step moves no estimate by 1 % of its stderr; the joint
-        # fit and the saturation tests run to Δχ² < 1e-4: the likelihood ratios and the
-        # saturation probe start from the joint optimum and must not depend on the stopping
+        # every fit stops once a step moves no estimate by 1 % of its stderr while lowering
+        # the SSR by less than 0.1 noise variance (lm.STEP_TOLERANCE, CHI2_TOLERANCE)
         lm = levenberg_marquardt(np.zeros(layout.n_q), layout, self.evaluator,
                                  self.settings.max_iter, self.say, label, decide_at,
-                                 stop_below, step_tolerance=None if independent else 0.0)
+                                 stop_below)
         return layout, lm
 
     def ssr_at(self, ssr_best: float, lr: float) -> float:
@@ -589,7 +588,7 @@ def _parameters(f: _Fitter, layout: Layout, lm: LMResult, stderr_q: np.ndarray,
         if per_log and name in per_log[0]:
             re = C.random_effects(np.array([e[name]["value"] for e in per_log]),
                                   np.array([e[name]["stderr"] for e in per_log]))
-            re["joint_value"] = value
+            re["joint_value"], re["joint_stderr"] = value, se
             between[name] = re
             if "mean" in re and math.isfinite(se):
                 half = 0.5 * (re["ci95"][1] - re["ci95"][0])

@@ -42,6 +42,7 @@ import numpy as np
 
 from . import confirm, kernel, model, pareto, space, verify_drivetrain
 from ._types import TWO_PI
+from .coupled import radius as loop_radius
 from .coupled import sampled_passivity_batch, worst_radius
 from .hardware import Plant
 from .objectives import VERIFY_OBJECTIVES
@@ -57,7 +58,6 @@ from .rollout import (
     RolloutMetrics,
     Sensor,
     rollout_one,
-    sampled_spectral_radius_one,
 )
 from .scenarios import Combined
 from .verify_settings import (  # noqa: F401  (re-exported: the stage's settings)
@@ -137,14 +137,9 @@ def _rollouts(plant, gains, index, seed, scenario, controller, friction, sensor,
         key = jax.random.fold_in(base, i)
         kw = {} if dt is None else {"drivetrain": dt}
         return rollout_one(p, g, scenario, controller, friction, sensor, limits, key,
-                           keep_trajectory, check_stability=False, **kw)  # `_radius` has it
+                           keep_trajectory, check_stability=False, **kw)  # `radius_of` has it
 
     return jax.vmap(one)(plant, gains, index, drivetrain)
-
-
-@partial(jax.jit, static_argnames=("controller",))
-def _radius(plant, gains, controller):
-    return jax.vmap(lambda p, g: sampled_spectral_radius_one(p, g, controller))(plant, gains)
 
 
 @partial(jax.jit, static_argnames=("targets",))
@@ -310,7 +305,6 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
                                   *verify_drivetrain.TABLE_COLUMNS) if k in cols}
     out: dict[str, dict] = {}
     trajs: dict[str, list] = {}
-    radius = []
     batches = []
     for start in range(0, n, chunk):
         m = min(chunk, n - start)
@@ -320,8 +314,6 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
         dt = verify_drivetrain.drivetrain_of({k: np.asarray(v)[sl] for k, v in train.items()},
                                              backlash, dtype)
         batches.append((m, p, g, keys[sl], dt))
-        if with_radius:
-            radius.append(np.asarray(_radius(p, g, controller))[:m])
     names = tuple(vs.scenarios if scenarios is None else scenarios)
     if compile_only:
         if batches and names:  # one program serves every scenario (Combined)
@@ -367,7 +359,7 @@ def rollout_columns(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.nd
             out[name]["spring_limit_hit"] = np.empty(0, dtype=bool)
     trajs = {name: jax.tree_util.tree_map(lambda *x: np.concatenate(x), *parts)
              for name, parts in trajs.items()}
-    return out, np.concatenate(radius) if radius else np.empty(0), trajs
+    return out, radius_of(cols, controller) if with_radius else np.empty(0), trajs
 
 
 _ROLLOUT_FIELDS = tuple(RolloutMetrics.__dataclass_fields__)
@@ -504,7 +496,7 @@ _AHEAD_LOCK = threading.Lock()
 
 def compile_ahead(vs: VerifySettings) -> None:
     """Compile the programs of the confirmation (every scenario, float64, its batch shape;
-    sea_opt.verify_trajectories runs the same ones), the spectral radius and the sampled
+    sea_opt.verify_trajectories runs the same ones) and the sampled
     passivity, on placeholder designs: the calls on the real designs then only run. Meant
     for a background thread (sea_opt.parallel.Background) while the screen runs. Once per
     settings in a process (a later call returns at once)."""
@@ -517,7 +509,7 @@ def compile_ahead(vs: VerifySettings) -> None:
             return
         _COMPILED_AHEAD.add(key)
     ctl, sensor = confirm.reference_settings(vs)
-    n = max(confirm.confirmation_batch(vs), RADIUS_BATCH, PASSIVITY_BATCH)
+    n = max(confirm.confirmation_batch(vs), PASSIVITY_BATCH)
     one = np.ones(n)
     cols = {"m_m": one, "b_m": one, "k_s": 1e3 * one, "F_sat": 1e3 * one, "V_sat": one,
             "K_p": one, "K_d": 0.01 * one}
@@ -525,32 +517,28 @@ def compile_ahead(vs: VerifySettings) -> None:
         pairs = np.asarray(vs.drivetrain.backlash_by_combo).size
         cols.update(verify_drivetrain.columns(vs.drivetrain, np.full(pairs, np.inf),
                                               np.zeros(n, np.int64)))
-    radius = Background(lambda: _radius.lower(*_linear_loop(cols, np.arange(RADIUS_BATCH)),
-                                              vs.controller).compile(),
-                        "sea-opt-compile-radius")
     rollout_columns(vs, cols, np.zeros(n, np.uint32), controller=ctl, dtype=np.float64,
                     sensor=sensor, batch=confirm.confirmation_batch(vs), with_radius=False,
                     trajectory_program=True, compile_only=True)
     sampled_passivity_batch.lower(*_linear_loop(cols, np.arange(PASSIVITY_BATCH)),
                                   vs.controller).compile()
-    radius.join()
 
 
-RADIUS_BATCH = 1024
-"""Designs per call of the spectral-radius program (padded): one compiled shape serves the
-screen and sea_opt.verify_trajectories alike."""
+def radius_of(cols: dict[str, np.ndarray], controller: Controller) -> np.ndarray:
+    """Float64 spectral radius of the sampled linear loop (fixed load) of every design under
+    `controller`: numpy's eigenvalues of sea_opt.coupled's loop matrix (host code, no
+    compiled program; the same to ~1e-12 as sea_opt.sampled's Gelfand-formula radius)."""
+    c = {k: np.asarray(cols[k], float) for k in ("m_m", "b_m", "k_s", "K_p", "K_d")}
+    if c["m_m"].size == 0:
+        return np.empty(0)
+    return loop_radius(c["m_m"], c["b_m"], c["k_s"], c["K_p"], c["K_d"], 1.0, np.inf, 0.0,
+                       controller.period_s, controller.filter_time_constant_s,
+                       controller.delay_samples)
 
 
 def sampled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> np.ndarray:
-    """Float64 spectral radius of the sampled linear loop of every design (batches of
-    RADIUS_BATCH, padded; a design's radius does not depend on its batch)."""
-    n = np.asarray(cols["K_p"]).size
-    out = []
-    for start in range(0, n, RADIUS_BATCH):
-        rows = _pad(np.arange(start, min(n, start + RADIUS_BATCH)), RADIUS_BATCH)
-        out.append(np.asarray(_radius(*_linear_loop(cols, rows), vs.controller),
-                              float)[:min(n, start + RADIUS_BATCH) - start])
-    return np.concatenate(out) if out else np.empty(0)
+    """`radius_of` under the study's controller."""
+    return radius_of(cols, vs.controller)
 
 
 def screen_and_confirm(vs: VerifySettings, cols: dict[str, np.ndarray], keys: np.ndarray,

@@ -26,10 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import partial
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 import scipy.linalg
 
@@ -37,7 +34,7 @@ from . import model
 from ._types import TWO_PI, Array
 from .hardware import Plant
 from .model import Gains
-from .sampled import Controller, expm_small, matmul_small
+from .sampled import Controller
 
 
 @dataclass(frozen=True)
@@ -205,74 +202,107 @@ def passive_continuous(plant: Plant, gains: Gains) -> Array:
     return (plant.b_m * (gains.K_p + 1.0) >= 0) & (gains.K_d >= 0)
 
 
-def _solve_small(a: Array, b: Array) -> Array:
-    """a⁻¹ b for a small square (complex) matrix: Gauss-Jordan with partial pivoting, static
-    loops (no LAPACK call, so it vmaps and runs on any device)."""
-    n = a.shape[0]
-    m = jnp.concatenate([a, b[:, None]], axis=1)
-    rows = jnp.arange(n)
-    for col in range(n):
-        piv = jnp.argmax(jnp.where(rows >= col, jnp.abs(m[:, col]), -1.0))
-        top, other = m[col], m[piv]
-        m = m.at[col].set(other).at[piv].set(top)
-        m = m.at[col].set(m[col] / m[col, col])
-        factor = jnp.where(rows == col, 0.0, m[:, col])
-        m = m - factor[:, None] * m[col][None, :]
-    return m[:, n]
+def _matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a @ b for stacks of small matrices stored matrix axes first: (p, q, ...) @ (q, r, ...)."""
+    return np.einsum("ik...,kj...->ij...", a, b)
 
 
-def sampled_output_impedance(omega: Array, plant: Plant, gains: Gains,
-                             controller: Controller) -> Array:
+def _phi_functions(x: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(e^X, φ1(X), φ2(X)) of a stack of small complex matrices X (matrix axes first), with
+    φ1(X) = Σ X^k/(k+1)!, φ2(X) = Σ X^k/(k+2)!: so ∫₀ᵀ e^{At} dt = T φ1(AT) and
+    ∫₀ᵀ (T − t) e^{At} dt = T² φ2(AT). Scaling and squaring: X/2^s with ‖X/2^s‖∞ ≤ 1/2 (s per
+    matrix), a Taylor series to X^18 (truncation below 0.5^19/19! ≈ 2e-23), then s doublings
+    e(2X) = e(X)², φ1(2X) = φ1(X)(e(X) + I)/2, φ2(2X) = (φ2(X) + e(X) φ2(X) + φ1(X))/4."""
+    n = x.shape[0]
+    eye = np.eye(n).reshape((n, n) + (1,) * (x.ndim - 2))
+    norm = np.max(np.sum(np.abs(x), axis=1), axis=0)
+    s = np.clip(np.ceil(np.log2(np.maximum(norm, 1e-300))) + 1.0, 0.0, 64.0).astype(int)
+    y = x / np.exp2(s)
+    term = np.broadcast_to(eye, x.shape).astype(x.dtype)
+    e, f1, f2 = term.copy(), term.copy(), term / 2.0
+    for k in range(1, 19):
+        term = _matmul(term, y) / k  # y^k / k!
+        e = e + term
+        f1 = f1 + term / (k + 1)
+        f2 = f2 + term / ((k + 1) * (k + 2))
+    for i in range(int(s.max(initial=0))):
+        more = i < s
+        e_next = _matmul(e, e)
+        f1_next = _matmul(f1, e + eye) / 2.0
+        f2_next = (f2 + _matmul(e, f2) + f1) / 4.0
+        e, f1, f2 = (np.where(more, a, b) for a, b in ((e_next, e), (f1_next, f1), (f2_next, f2)))
+    return e, f1, f2
+
+
+def sampled_output_impedance(omega, plant: Plant, gains: Gains,
+                             controller: Controller) -> np.ndarray:
     """Z_s(jω) [N s/m] of the sampled loop (ZOH, the rollout's derivative filter and delay,
-    F_d = 0) for ONE candidate at one ω [rad/s], 0 < ω, ω ≠ multiples of π f_s: with
-    x_l = X e^{jωt} imposed, the periodic steady state's F_l component at e^{jωt}, F_1, gives
-    Z_s = −F_1/(jω X). Only that component carries power against v_l, so the mean power the
-    loop absorbs from x_l = |X| cos ωt is ½ ω² |X|² Re Z_s(jω). Exact: matrix exponentials
-    of the plant with the held command and an oscillator, and the steady state of the
-    one-period map (docs/rollout.md, "Passivity")."""
-    cdt = jnp.complex128 if jnp.asarray(plant.m_m).dtype == jnp.float64 else jnp.complex64
-    c = lambda x: jnp.asarray(x, cdt)  # noqa: E731
-    m, b, k = c(plant.m_m), c(plant.b_m), c(plant.k_s)
-    K_p, K_d = c(gains.K_p), c(gains.K_d)
+    F_d = 0) at ω [rad/s], 0 < ω, ω ≠ multiples of π f_s, numpy, broadcasting ω against the
+    plant's and gains' arrays: with x_l = X e^{jωt} imposed, the periodic steady state's F_l
+    component at e^{jωt}, F_1, gives Z_s = −F_1/(jω X). Only that component carries power
+    against v_l, so the mean power the loop absorbs from x_l = |X| cos ωt is
+    ½ ω² |X|² Re Z_s(jω). Exact: the plant's ZOH maps, the oscillator's response and the
+    integrals over a period as φ-functions of (A − jω) T (`_phi_functions`), and the steady
+    state of the one-period map (docs/rollout.md, "Passivity"); on the host, no compiled
+    program."""
+    m, b, k, K_p, K_d, w = np.broadcast_arrays(*(np.asarray(v, float) for v in (
+        plant.m_m, plant.b_m, plant.k_s, gains.K_p, gains.K_d, omega)))
     T = controller.period_s
     tau = controller.filter_time_constant_s
     dly = controller.delay_samples
-    jw = 1j * c(omega)
-    z0, o1 = c(0.0), c(1.0)
-    # Augmented continuous system (x_m, v_m, u held, oscillator o = e^{jωτ}), x_l = X o.
-    M = jnp.stack([jnp.stack([z0, o1, z0, z0]),
-                   jnp.stack([-k / m, -b / m, o1 / m, k / m]),
-                   jnp.stack([z0, z0, z0, z0]),
-                   jnp.stack([z0, z0, z0, jw])])
-    # One 5×5 exponential gives both matrix functions needed: with N = M − jω I,
-    # expm([[Nᵀ, e₀], [0, 0]] T) holds e^{NᵀT} (top left; e^{MT} = e^{jωT} (e^{NᵀT})ᵀ) and
-    # ∫₀ᵀ e^{Nᵀτ} e₀ dτ (top right), the first row of ∫₀ᵀ e^{−jωτ} e^{Mτ} dτ used below.
-    N = M - jw * jnp.eye(4, dtype=cdt)
-    X = expm_small(jnp.zeros((5, 5), cdt).at[:4, :4].set(N.T).at[0, 4].set(o1) * T)
-    E = jnp.exp(jw * T) * X[:4, :4].T
-    phi, gam, W = E[:2, :2], E[:2, 2], E[:2, 3]
+    shape = w.shape
+    jw = 1j * w
+    z = np.exp(jw * T)
+    # H = [[A, B_u], [0, 0]] on (x_m, v_m, u held), Ã = A − jω; x_l = e^{jωt} enters as
+    # B_o = (0, k/m). Over one period: e^{HT} = e^{jωT} e^{(H − jω)T} (Φ, Γ_u), the
+    # oscillator's response W = e^{jωT} T φ1(ÃT) B_o, and the first row of
+    # ∫₀ᵀ e^{−jωt} (response to x_m, v_m, u, x_l) dt: T φ1((H − jω)T) and T² φ2(ÃT) B_o
+    # (the top-left blocks of φ of (H − jω)T are those of ÃT). Balanced first (x_m scaled by
+    # ω_n = √(k/m), u by 1/(m ω_n): every coupling becomes ω_n T), so few doublings are
+    # needed: φ(D X D⁻¹) = D φ(X) D⁻¹.
+    w_n = np.sqrt(k / m)
+    d = np.stack([w_n, np.ones(shape), 1.0 / (m * w_n)])
+    h = np.zeros((3, 3) + shape, complex)
+    h[0, 0] = h[1, 1] = h[2, 2] = -jw * T
+    h[0, 1] = w_n * T
+    h[1, 0] = -w_n * T
+    h[1, 1] += -b / m * T
+    h[1, 2] = w_n * T
+    e3, f1, f2 = (f * d[None, :] / d[:, None] for f in _phi_functions(h))
+    phi = np.moveaxis(z * e3[:2, :2], (0, 1), (-2, -1))
+    gam = np.moveaxis(z * e3[:2, 2], 0, -1)
+    kb = k / m
+    W = (z * T * f1[0, 1] * kb, z * T * f1[1, 1] * kb)
+    r_x, r_v, r_u = T * f1[0, 0], T * f1[0, 1], T * f1[0, 2]
+    r_o = T * T * f2[0, 1] * kb
     # One period of the loop: z = (x_m, v_m, e_{k−1}, D_{k−1}, queued commands), input x_l,k.
     n = 4 + dly
-    eye = jnp.eye(n, dtype=cdt)
-    alpha, beta = c(tau / (tau + T)), K_d / c(tau + T)
-    e_row, e_in = -k * eye[0], k
-    d_row, d_in = beta * e_row - beta * eye[2] + alpha * eye[3], beta * k
-    u_row, u_in = K_p * e_row + d_row, K_p * k + d_in
-    c_row, c_in = (u_row, u_in) if dly == 0 else (eye[4], z0)
-    rows = [phi[0, 0] * eye[0] + phi[0, 1] * eye[1] + gam[0] * c_row,
-            phi[1, 0] * eye[0] + phi[1, 1] * eye[1] + gam[1] * c_row, e_row, d_row]
-    ins = [gam[0] * c_in + W[0], gam[1] * c_in + W[1], e_in, d_in]
+    eye = np.eye(n)
+    alpha = tau / (tau + T)
+    beta = K_d / (tau + T)
+    e_row = -k[..., None] * eye[0]
+    d_row = beta[..., None] * (e_row - eye[2]) + alpha * eye[3]
+    u_row = K_p[..., None] * e_row + d_row
+    e_in, d_in = k, beta * k
+    u_in = K_p * k + d_in
+    if dly == 0:
+        c_row, c_in = u_row, u_in
+    else:
+        c_row, c_in = np.broadcast_to(eye[4], shape + (n,)), np.zeros(shape)
+    rows = [phi[..., 0, 0, None] * eye[0] + phi[..., 0, 1, None] * eye[1]
+            + gam[..., 0, None] * c_row,
+            phi[..., 1, 0, None] * eye[0] + phi[..., 1, 1, None] * eye[1]
+            + gam[..., 1, None] * c_row, e_row, d_row]
+    ins = [gam[..., 0] * c_in + W[0], gam[..., 1] * c_in + W[1], e_in, d_in]
     for i in range(dly):
-        rows.append(eye[5 + i] if i < dly - 1 else u_row)
-        ins.append(z0 if i < dly - 1 else u_in)
-    Z = jnp.stack(rows)
-    zbar = _solve_small(jnp.exp(jw * T) * eye - Z, jnp.stack(ins))
-    cmd = jnp.sum(c_row * zbar) + c_in
-    # ∫₀ᵀ e^{−jωτ} x_m(τ) dτ = (first row of ∫₀ᵀ e^{(M − jω)τ} dτ) · y(0).
-    y0 = jnp.stack([zbar[0], zbar[1], cmd, o1])
-    x_int = matmul_small(X[:4, 4][None, :], y0[:, None])[0, 0]
-    F1 = k * (x_int - c(T)) / c(T)
-    return -F1 / jw
+        rows.append(np.broadcast_to(eye[5 + i], shape + (n,)) if i < dly - 1 else u_row)
+        ins.append(np.zeros(shape) if i < dly - 1 else u_in)
+    loop = np.stack([np.broadcast_to(r, shape + (n,)) for r in rows], axis=-2)
+    rhs = np.stack([np.broadcast_to(v, shape) for v in ins], axis=-1).astype(complex)
+    zbar = np.linalg.solve(z[..., None, None] * eye - loop, rhs[..., None])[..., 0]
+    cmd = np.sum(c_row * zbar, axis=-1) + c_in
+    x_int = r_x * zbar[..., 0] + r_v * zbar[..., 1] + r_u * cmd + r_o
+    return -k * (x_int - T) / T / jw
 
 
 PASSIVITY_FREQUENCIES = 256
@@ -285,21 +315,38 @@ def passivity_frequencies_hz(sample_rate_hz: float, count: int = PASSIVITY_FREQU
     return np.geomspace(sample_rate_hz * 1e-4, 0.499 * sample_rate_hz, count)
 
 
+PASSIVITY_DESIGNS = 64
+"""Designs per block of `sampled_passivity_batch` (× the frequency grid): bounds memory."""
+
+
 def sampled_passivity(plant: Plant, gains: Gains, controller: Controller,
-                      count: int = PASSIVITY_FREQUENCIES) -> tuple[Array, Array]:
+                      count: int = PASSIVITY_FREQUENCIES) -> tuple[float, float]:
     """(min Re Z_s(jω) [N s/m], its frequency [Hz]) over `passivity_frequencies_hz` for ONE
     candidate: < 0 means the sampled loop gives energy to a load moving at that frequency
-    (the delay and the hold break the continuous loop's passivity); vmappable."""
-    dtype = jnp.asarray(plant.m_m).dtype
-    f = jnp.asarray(passivity_frequencies_hz(controller.sample_rate_hz, count), dtype)
-    re = jnp.real(jax.vmap(lambda w: sampled_output_impedance(w, plant, gains, controller))(
-        TWO_PI * f))
-    i = jnp.argmin(re)
-    return re[i], f[i]
+    (the delay and the hold break the continuous loop's passivity)."""
+    batch = Plant(**{f: np.atleast_1d(np.asarray(getattr(plant, f), float))
+                     for f in Plant.__dataclass_fields__})
+    g = Gains(K_p=np.atleast_1d(np.asarray(gains.K_p, float)),
+              K_d=np.atleast_1d(np.asarray(gains.K_d, float)))
+    low, where = sampled_passivity_batch(batch, g, controller, count)
+    return float(low[0]), float(where[0])
 
 
-@partial(jax.jit, static_argnames=("controller", "count"))
 def sampled_passivity_batch(plant: Plant, gains: Gains, controller: Controller,
-                            count: int = PASSIVITY_FREQUENCIES) -> tuple[Array, Array]:
-    """`sampled_passivity` per candidate (batched Plant, Gains; axis 0), jitted."""
-    return jax.vmap(lambda p, g: sampled_passivity(p, g, controller, count))(plant, gains)
+                            count: int = PASSIVITY_FREQUENCIES) -> tuple[np.ndarray, np.ndarray]:
+    """`sampled_passivity` per candidate (batched Plant, Gains; axis 0), numpy on the host
+    (no compiled program), in blocks of PASSIVITY_DESIGNS designs."""
+    f = passivity_frequencies_hz(controller.sample_rate_hz, count)
+    cols = [np.atleast_1d(np.asarray(v, float)) for v in (
+        plant.m_m, plant.b_m, plant.k_s, gains.K_p, gains.K_d)]
+    n = cols[0].size
+    low, where = np.empty(n), np.empty(n)
+    for a in range(0, n, PASSIVITY_DESIGNS):
+        sl = slice(a, min(n, a + PASSIVITY_DESIGNS))
+        m, b, k, kp, kd = (c[sl, None] for c in cols)
+        # (F_sat, V_sat play no part in the linear loop)
+        re = sampled_output_impedance(TWO_PI * f[None, :], Plant(m, b, k, 1.0, 1.0),
+                                      Gains(kp, kd), controller).real
+        i = np.argmin(re, axis=1)
+        low[sl], where[sl] = re[np.arange(re.shape[0]), i], f[i]
+    return low, where

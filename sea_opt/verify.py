@@ -459,10 +459,10 @@ def with_coupled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> dict
 
 def _linear_loop(cols: dict[str, np.ndarray], rows: np.ndarray | None = None
                  ) -> tuple[Plant, model.Gains]:
-    """(Plant, Gains) in float64 of the designs `rows` of `cols` (all rows: None)."""
+    """(Plant, Gains) of float64 numpy arrays, the designs `rows` of `cols` (all: None)."""
     def col(k):
         a = np.asarray(cols[k], float)
-        return jnp.asarray(a if rows is None else a[rows], jnp.float64)
+        return a if rows is None else a[rows]
     plant = Plant(**{k: col(k) for k in ("m_m", "b_m", "k_s", "F_sat", "V_sat")})
     return plant, model.Gains(K_p=col("K_p"), K_d=col("K_d"))
 
@@ -472,22 +472,15 @@ def sampled_passivity_rows(vs: VerifySettings, cols: dict[str, np.ndarray],
     """The sampled loop's passivity of designs `rows` (NaN elsewhere: rows no output writes):
     min over frequency of Re Z_s(jω) [N s/m] with the hold, derivative filter and delay, and
     where it is [Hz] (sea_opt.coupled.sampled_passivity, float64; negative: the loop feeds
-    energy to the load). About 10 ms per design on one CPU core, hence only the written rows."""
+    energy to the load). About 1.6 ms per design on one CPU core, hence only the written
+    rows."""
     n = np.asarray(cols["K_p"]).size
     low, where_hz = np.full(n, np.nan), np.full(n, np.nan)
     rows = np.unique(np.asarray(rows, dtype=np.int64))
-    for start in range(0, rows.size, PASSIVITY_BATCH):
-        part = rows[start:start + PASSIVITY_BATCH]
-        lo, f = sampled_passivity_batch(*_linear_loop(cols, _pad(part, PASSIVITY_BATCH)),
-                                        vs.controller)
-        low[part] = np.asarray(lo, float)[:part.size]
-        where_hz[part] = np.asarray(f, float)[:part.size]
+    if rows.size:
+        low[rows], where_hz[rows] = sampled_passivity_batch(*_linear_loop(cols, rows),
+                                                            vs.controller)
     return {"sampled_passivity_min": low, "sampled_passivity_frequency_hz": where_hz}
-
-
-PASSIVITY_BATCH = 32
-"""Designs per call of the sampled-passivity program (padded): one compiled shape whatever
-the number of written rows, so it can be compiled before they are known."""
 
 
 _COMPILED_AHEAD: set[int] = set()
@@ -495,11 +488,10 @@ _AHEAD_LOCK = threading.Lock()
 
 
 def compile_ahead(vs: VerifySettings) -> None:
-    """Compile the programs of the confirmation (every scenario, float64, its batch shape;
-    sea_opt.verify_trajectories runs the same ones) and the sampled
-    passivity, on placeholder designs: the calls on the real designs then only run. Meant
-    for a background thread (sea_opt.parallel.Background) while the screen runs. Once per
-    settings in a process (a later call returns at once)."""
+    """Compile the program of the confirmation (every scenario, float64, its batch shape;
+    sea_opt.verify_trajectories runs the same one) on placeholder designs: the calls on the
+    real designs then only run. Meant for a background thread (sea_opt.parallel.Background)
+    while the screen runs. Once per settings in a process (a later call returns at once)."""
     try:
         key = hash(vs)
     except TypeError:  # settings holding arrays (a drive train): this object
@@ -509,7 +501,7 @@ def compile_ahead(vs: VerifySettings) -> None:
             return
         _COMPILED_AHEAD.add(key)
     ctl, sensor = confirm.reference_settings(vs)
-    n = max(confirm.confirmation_batch(vs), PASSIVITY_BATCH)
+    n = confirm.confirmation_batch(vs)
     one = np.ones(n)
     cols = {"m_m": one, "b_m": one, "k_s": 1e3 * one, "F_sat": 1e3 * one, "V_sat": one,
             "K_p": one, "K_d": 0.01 * one}
@@ -520,8 +512,6 @@ def compile_ahead(vs: VerifySettings) -> None:
     rollout_columns(vs, cols, np.zeros(n, np.uint32), controller=ctl, dtype=np.float64,
                     sensor=sensor, batch=confirm.confirmation_batch(vs), with_radius=False,
                     trajectory_program=True, compile_only=True)
-    sampled_passivity_batch.lower(*_linear_loop(cols, np.arange(PASSIVITY_BATCH)),
-                                  vs.controller).compile()
 
 
 def radius_of(cols: dict[str, np.ndarray], controller: Controller) -> np.ndarray:

@@ -228,28 +228,83 @@ def test_sampled_impedance_tends_to_the_continuous_one_and_that_is_passive_iff_k
 
 def test_sampled_passivity_minimum_and_its_loss_with_delay():
     """The grid minimum: the 1 kHz loop with one sample of delay is active somewhere below
-    Nyquist (Re Z_s < 0); at 20 kHz the same gains are far closer to passive; vmapped over
+    Nyquist (Re Z_s < 0); at 20 kHz the same gains are far closer to passive; over a batch of
     candidates it equals the per-candidate call."""
-    import jax
-
-    passivity = jax.jit(coupled.sampled_passivity, static_argnums=2)  # one design per call
     kp, kd = _gains()
     p = Plant(m_m=M, b_m=B, k_s=K, F_sat=1350.0, V_sat=0.25)
     g = model.Gains(kp, kd)
-    lo, f_lo = passivity(p, g, R.Controller(1000.0, 1, delay_samples=1))
-    hi, _ = passivity(p, g, R.Controller(20000.0, 1, delay_samples=1))
-    assert float(lo) < 0 and abs(float(hi)) < 0.05 * abs(float(lo))
+    lo, f_lo = coupled.sampled_passivity(p, g, R.Controller(1000.0, 1, delay_samples=1))
+    hi, _ = coupled.sampled_passivity(p, g, R.Controller(20000.0, 1, delay_samples=1))
+    assert lo < 0 and abs(hi) < 0.05 * abs(lo)
     # brute force at the grid's minimum frequency agrees in sign and value
     f = coupled.passivity_frequencies_hz(1000.0)
     ctl = R.Controller(1000.0, 1, delay_samples=1)
-    vals = np.real(np.asarray(jax.jit(jax.vmap(
-        lambda x: coupled.sampled_output_impedance(2 * math.pi * x, p, g, ctl)))(f)))
-    assert float(lo) == pytest.approx(min(vals), rel=1e-12)
-    assert float(f_lo) == pytest.approx(f[int(np.argmin(vals))], rel=1e-12)
+    vals = np.array([complex(coupled.sampled_output_impedance(2 * math.pi * x, p, g,
+                                                              ctl)).real for x in f])
+    assert lo == pytest.approx(min(vals), rel=1e-12)
+    assert f_lo == pytest.approx(f[int(np.argmin(vals))], rel=1e-12)
     batch = Plant(*(np.full(3, v) for v in (M, B, K, 1350.0, 0.25)))
     gb = model.Gains(np.array([kp, kp, 0.5 * kp]), np.array([kd, 0.0, kd]))
     got = coupled.sampled_passivity_batch(batch, gb, ctl)[0]
     for i in range(3):
-        one = passivity(Plant(M, B, K, 1350.0, 0.25), model.Gains(gb.K_p[i], gb.K_d[i]),
-                        ctl)[0]
-        assert float(got[i]) == pytest.approx(float(one), rel=1e-10)
+        one = coupled.sampled_passivity(Plant(M, B, K, 1350.0, 0.25),
+                                        model.Gains(gb.K_p[i], gb.K_d[i]), ctl)[0]
+        assert float(got[i]) == pytest.approx(one, rel=1e-12)
+
+
+def _z_augmented(w, m, b, k, kp, kd, ctl):
+    """Z_s(jω) another way: the plant with the held command and the oscillator as one 4×4
+    system (x_m, v_m, u, x_l = e^{jωt}), its exponential and the integral ∫₀ᵀ e^{−jωt} x_m dt
+    from one 5×5 augmented exponential (scipy's Padé expm), the loop's steady state by
+    numpy's solve."""
+    import scipy.linalg
+
+    T, tau, dly = ctl.period_s, ctl.filter_time_constant_s, ctl.delay_samples
+    jw = 1j * w
+    a = np.array([[0, 1, 0, 0], [-k / m, -b / m, 1 / m, k / m], [0, 0, 0, 0], [0, 0, 0, jw]])
+    aug = np.zeros((5, 5), complex)
+    aug[:4, :4] = (a - jw * np.eye(4)).T
+    aug[0, 4] = 1.0
+    x = scipy.linalg.expm(aug * T)
+    e = np.exp(jw * T) * x[:4, :4].T
+    n = 4 + dly
+    eye = np.eye(n)
+    alpha, beta = tau / (tau + T), kd / (tau + T)
+    e_row = -k * eye[0]
+    d_row = beta * e_row - beta * eye[2] + alpha * eye[3]
+    u_row = kp * e_row + d_row
+    u_in = kp * k + beta * k
+    c_row, c_in = (u_row, u_in) if dly == 0 else (eye[4], 0.0)
+    rows = [e[0, 0] * eye[0] + e[0, 1] * eye[1] + e[0, 2] * c_row,
+            e[1, 0] * eye[0] + e[1, 1] * eye[1] + e[1, 2] * c_row, e_row, d_row]
+    ins = [e[0, 2] * c_in + e[0, 3], e[1, 2] * c_in + e[1, 3], k, beta * k]
+    for i in range(dly):
+        rows.append(eye[5 + i] if i < dly - 1 else u_row)
+        ins.append(0.0 if i < dly - 1 else u_in)
+    zbar = np.linalg.solve(np.exp(jw * T) * eye - np.array(rows), np.array(ins, complex))
+    y0 = np.array([zbar[0], zbar[1], c_row @ zbar + c_in, 1.0])
+    return -k * (x[:4, 4] @ y0 - T) / T / jw
+
+
+@pytest.mark.parametrize("m,b,k,kp,kd,d", [
+    (M, B, K, None, None, 1),             # the paper's plant and gains
+    (M, B / 40, K, 50.0, 0.127, 1),       # lightly damped (ζ 0.001), a large gain
+    (0.0148, 0.75, 2155.4, 0.59, 0.0017, 1),  # the rotary SEA of the shipped logs
+    (0.5, 20.0, 2e5, 0.92, 0.0011, 0),    # light and stiff, no delay
+])
+def test_sampled_impedance_agrees_with_one_augmented_exponential(m, b, k, kp, kd, d):
+    """Against a different construction of the same quantity (one 5×5 exponential of the
+    plant, held command and oscillator together, by scipy) over the passivity grid. The
+    last step subtracts the imposed motion's own integral from x_m's (F_l = k (x_m − x_l)),
+    which loses up to ~5 digits where the loop tracks x_l closely: 1e-8 holds that, and
+    both sides agree far better elsewhere (measured on the shipped studies' front designs:
+    7e-11 at worst against a 40-digit evaluation). Every case is a stable loop (spectral
+    radius 0.95-0.99): an unstable one has no meaningful steady state to compare."""
+    if kp is None:
+        kp, kd = _gains()
+    ctl = R.Controller(1000.0, 1, delay_samples=d)
+    f = coupled.passivity_frequencies_hz(1000.0)[::8]
+    got = coupled.sampled_output_impedance(2 * math.pi * f, Plant(m, b, k, 1.0, 1.0),
+                                           model.Gains(kp, kd), ctl)
+    want = np.array([_z_augmented(2 * math.pi * x, m, b, k, kp, kd, ctl) for x in f])
+    np.testing.assert_allclose(got, want, rtol=1e-8)

@@ -324,8 +324,8 @@ def sampled_passivity(plant: Plant, gains: Gains, controller: Controller,
     """(min Re Z_s(jω) [N s/m], its frequency [Hz]) over `passivity_frequencies_hz` for ONE
     candidate: < 0 means the sampled loop gives energy to a load moving at that frequency
     (the delay and the hold break the continuous loop's passivity)."""
-    batch = Plant(**{f: np.atleast_1d(np.asarray(getattr(plant, f), float))
-                     for f in Plant.__dataclass_fields__})
+    one = lambda v: np.atleast_1d(np.asarray(v, float))  # noqa: E731
+    batch = Plant(one(plant.m_m), one(plant.b_m), one(plant.k_s), 1.0, 1.0)  # no limit here
     g = Gains(K_p=np.atleast_1d(np.asarray(gains.K_p, float)),
               K_d=np.atleast_1d(np.asarray(gains.K_d, float)))
     low, where = sampled_passivity_batch(batch, g, controller, count)

@@ -459,11 +459,15 @@ def with_coupled_radius(vs: VerifySettings, cols: dict[str, np.ndarray]) -> dict
 
 def _linear_loop(cols: dict[str, np.ndarray], rows: np.ndarray | None = None
                  ) -> tuple[Plant, model.Gains]:
-    """(Plant, Gains) of float64 numpy arrays, the designs `rows` of `cols` (all: None)."""
+    """(Plant, Gains) of float64 numpy arrays, the designs `rows` of `cols` (all: None); the
+    linear loop has no force limit, so F_sat and V_sat are placeholders (a limit may be
+    infinite)."""
     def col(k):
         a = np.asarray(cols[k], float)
         return a if rows is None else a[rows]
-    plant = Plant(**{k: col(k) for k in ("m_m", "b_m", "k_s", "F_sat", "V_sat")})
+    m_m = col("m_m")
+    plant = Plant(m_m=m_m, b_m=col("b_m"), k_s=col("k_s"), F_sat=np.ones_like(m_m),
+                  V_sat=np.ones_like(m_m))
     return plant, model.Gains(K_p=col("K_p"), K_d=col("K_d"))
 
 

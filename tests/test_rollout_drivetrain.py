@@ -200,15 +200,20 @@ def test_hardening_table_matches_solve_ivp():
     g = _gains()
     for scen in (sc.Step(300.0, horizon_s=0.3), sc.Sine(300.0, 4.0, horizon_s=0.3)):
         ref = _reference(lambda x: float(force(x)), kinks, g, 1000.0, scen, 300)
-        errs = []
+        errs, seen = [], []
         for n_sub in (8, 32):
-            _, tr = ro.rollout(PLANT, g, scen, ro.Controller(1000.0, n_sub), limits=LINEAR,
+            m, tr = ro.rollout(PLANT, g, scen, ro.Controller(1000.0, n_sub), limits=LINEAR,
                                drivetrain=ro.Drivetrain(spring=table), keep_trajectory=True)
-            errs.append(np.max(np.abs(np.asarray(tr.F_l[0]) - ref)))
+            f_l = np.asarray(tr.F_l[0])
+            errs.append(np.max(np.abs(f_l - ref)))
+            # what the rollout returned, for the message (this once failed in a full-suite
+            # run with F_l all zeros at both sub-steps, and never again)
+            seen.append((n_sub, int(np.asarray(m.status)[0]), float(np.max(np.abs(f_l))),
+                         f_l.shape))
         # Both are within 2e-7 of the amplitude already (the kinks are small slope changes);
         # finer sub-steps still move closer (the ratio is no longer clean this near the
         # reference's own error).
-        assert errs[1] < errs[0]
+        assert errs[1] < errs[0], (type(scen).__name__, errs, seen)
         assert errs[1] < 1e-6 * 300.0
         # the hardening matters: the linear spring's response (the same reference with
         # k_s δ) is far from it

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from ._types import TWO_PI, Array, Scalar
 from .hardware import Plant
@@ -100,15 +101,25 @@ class Metrics:
 # Groups and gain rules
 
 
+def _sqrt(x):
+    """√x, on the host for host values: numpy's for numpy arrays and plain numbers (a host
+    caller's design curves then compile nothing), JAX's for JAX arrays and tracers. Both are
+    the correctly rounded square root, so the bits are the same either way."""
+    if isinstance(x, np.ndarray | np.generic | float | int):
+        with np.errstate(invalid="ignore"):
+            return np.sqrt(x)
+    return jnp.sqrt(x)
+
+
 def natural_frequency(m_m: Scalar, k_s: Scalar) -> Array:
     """ω_n = √(k_s/m_m) [rad/s] (eq 7)."""
-    return jnp.sqrt(k_s / m_m)
+    return _sqrt(k_s / m_m)
 
 
 def groups(plant: Plant, gains: Gains) -> Groups:
     """All groups of eqs 7, 8, 14, 17 and ζ_c = (Γ + B)/(2Ω) for one candidate."""
     omega_n = natural_frequency(plant.m_m, plant.k_s)
-    omega_ratio = jnp.sqrt(gains.K_p + 1.0)
+    omega_ratio = _sqrt(gains.K_p + 1.0)
     b = plant.b_m * omega_n / plant.k_s
     b_emf = (plant.b_m + plant.F_sat / plant.V_sat) * omega_n / plant.k_s
     gamma = gains.K_d * omega_n
@@ -184,7 +195,7 @@ def impedance_dimensionless(S: Array, Omega: Scalar, B: Scalar, Gamma: Scalar) -
 
 def lfb_ratio(W: Array, B_emf: Scalar) -> Array:
     """F_l,max/F_sat = 1/√((1 − W²)² + (B W)²) at W = ω/ω_n (eq 16, B = B_emf of eq 14)."""
-    return 1.0 / jnp.sqrt((1.0 - W**2) ** 2 + (B_emf * W) ** 2)
+    return 1.0 / _sqrt((1.0 - W**2) ** 2 + (B_emf * W) ** 2)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -165,15 +165,31 @@ def plant_columns(s, combo: np.ndarray, k_s: np.ndarray, g1: np.ndarray,
     m_m, k_series = space.lumped_at(a, np.asarray(combo), k_s)
     cols = {"m_m": m_m, "b_m": a["b_m"][combo], "k_s": k_series,
             "F_sat": a["F_sat"][combo], "V_sat": a["V_sat"][combo]}
-    p64 = Plant(**{k: jnp.asarray(v, jnp.float64) for k, v in cols.items()})
-    gains, w_n, b_emf = jax.device_get(_gains_and_groups(
-        p64, jnp.asarray(g1), jnp.asarray(g2), s.space.gain_mode == "targets"))
-    cols.update(K_p=np.asarray(gains.K_p), K_d=np.asarray(gains.K_d), omega_n=np.asarray(w_n),
-                B_emf=np.asarray(b_emf))
+    # in padded blocks of GAINS_BATCH: one compiled shape for the stage's designs and the
+    # figures' few (a design's numbers do not depend on its block)
+    g1, g2 = np.broadcast_to(g1, np.shape(m_m)), np.broadcast_to(g2, np.shape(m_m))
+    n = np.size(m_m)
+    out = {"K_p": [], "K_d": [], "omega_n": [], "B_emf": []}
+    for start in range(0, n, GAINS_BATCH):
+        rows = _pad(np.arange(start, min(n, start + GAINS_BATCH)), GAINS_BATCH)
+        p64 = Plant(**{k: jnp.asarray(np.asarray(v)[rows], jnp.float64)
+                       for k, v in cols.items()})
+        gains, w_n, b_emf = jax.device_get(_gains_and_groups(
+            p64, jnp.asarray(g1[rows]), jnp.asarray(g2[rows]),
+            s.space.gain_mode == "targets"))
+        m = min(n, start + GAINS_BATCH) - start
+        for k, v in (("K_p", gains.K_p), ("K_d", gains.K_d), ("omega_n", w_n),
+                     ("B_emf", b_emf)):
+            out[k].append(np.asarray(v)[:m])
+    cols.update({k: np.concatenate(v) if v else np.empty(0) for k, v in out.items()})
     vs = s.verify
     if vs is not None and vs.drivetrain is not None:  # backlash, a spring table
         cols.update(verify_drivetrain.columns(vs.drivetrain, a["k_t"], combo))
     return cols
+
+
+GAINS_BATCH = 1024
+"""Designs per call of the gains-and-groups program in `plant_columns` (padded)."""
 
 
 def _plants(s, index: np.ndarray) -> dict[str, np.ndarray]:

@@ -220,7 +220,8 @@ def _saturation(f: _Fitter, start: ConvexStart, layout: Layout, lm: LMResult):
                             decide_at=f.ssr_at(lm.ssr, -LR_SATURATION), stop_below=False)
         lr = f.lr(lm.ssr, lm_s.ssr)
         probe = lay_s.columns(lm_s.q)
-        reached = float(probe[0, FSAT]) <= _largest_command(f, probe)
+        largest = _largest_command(f, probe)
+        reached = float(probe[0, FSAT]) <= largest
         if lr > LR_SATURATION and reached:
             layout, lm, saturating = lay_s, lm_s, True
             diag["saturation_probe"] = f"saturation found by the probe (likelihood ratio " \
@@ -233,7 +234,7 @@ def _saturation(f: _Fitter, start: ConvexStart, layout: Layout, lm: LMResult):
             diag["saturation_probe"] = (
                 f"no saturation: the probe's limit ({float(probe[0, FSAT]):.4g} at rest, "
                 f"falling with speed) fits better (likelihood ratio {lr:.3g}) but lies above "
-                f"every command ({_largest_command(f, probe):.4g}), so no step reaches it; "
+                f"every command ({largest:.4g}), so no step reaches it; "
                 f"not used")
             return False, False, layout, lm, diag
         else:
